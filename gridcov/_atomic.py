@@ -1,0 +1,48 @@
+"""Files are written to a temporary name beside their target and renamed into place."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import OutputExistsError
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def refuse_existing(path: Path, overwrite: bool, what: str = "output file") -> None:
+    if path.exists() and not overwrite:
+        raise OutputExistsError(f"{path}: {what} exists; pass overwrite=True (CLI: --overwrite) to replace it")
+
+
+@contextlib.contextmanager
+def atomic_path(path, *, overwrite: bool = False):
+    """Yield a temporary path in the target's folder; rename it onto ``path`` on success.
+
+    On any error the temporary file is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    refuse_existing(path, overwrite)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    os.chmod(tmp_path, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs get the usual mode
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def write_bytes(path, data: bytes, *, overwrite: bool = False) -> None:
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_text(path, text: str, *, overwrite: bool = False) -> None:
+    write_bytes(path, text.encode("utf-8"), overwrite=overwrite)

@@ -1,0 +1,101 @@
+"""Argument coercion and checks shared by the public functions, each with one error text."""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+from .errors import InputError, describe
+
+
+def as_points(value, name: str, *, allow_empty: bool = False) -> np.ndarray:
+    """Coerce a point or a sequence of points to a new (N, 2) float64 array."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected (x, y) points as an (N, 2) array of numbers, "
+                         f"got {describe(value)}") from None
+    if arr.ndim == 1 and arr.shape[0] == 2:
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name}: expected an (N, 2) array of (x, y) points, got shape {arr.shape}")
+    if arr.shape[0] == 0 and not allow_empty:
+        raise InputError(f"{name}: expected at least one (x, y) point, got none")
+    return arr
+
+
+def as_cells(value, name: str) -> np.ndarray:
+    """Coerce a cell or a sequence of (row, col) cells to a new (N, 2) int64 array."""
+    try:
+        arr = np.array(value)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or not (np.issubdtype(arr.dtype, np.integer) or arr.size == 0):
+        raise InputError(f"{name}: expected (row, col) cells as an (N, 2) array of integers, "
+                         f"got {describe(value)}")
+    arr = arr.astype(np.int64)
+    if arr.ndim == 1 and arr.shape[0] == 2:
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name}: expected an (N, 2) array of (row, col) cells, got shape {arr.shape}")
+    return arr
+
+
+def positive_number(value, name: str, *, allow_zero: bool = False) -> float:
+    """A finite number > 0 (or >= 0 with ``allow_zero``) as a float."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if ok:
+        value = float(value)
+        ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InputError(f"{name}: expected a finite number {bound}, got {describe(value)}")
+    return value
+
+
+def fraction(value, name: str) -> float:
+    """A finite number in [0, 1] as a float."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if ok:
+        value = float(value)
+        ok = 0.0 <= value <= 1.0
+    if not ok:
+        raise InputError(f"{name}: expected a number between 0 and 1, got {describe(value)}")
+    return value
+
+
+def positive_int(value, name: str, *, allow_zero: bool = False) -> int:
+    """An integer > 0 (or >= 0 with ``allow_zero``)."""
+    ok = isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+    if ok:
+        value = int(value)
+        ok = value >= 0 if allow_zero else value > 0
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InputError(f"{name}: expected an integer {bound}, got {describe(value)}")
+    return value
+
+
+def choice(value, name: str, options) -> str:
+    """One of a fixed set of strings."""
+    if not isinstance(value, str) or value not in options:
+        listed = ", ".join(repr(o) for o in options)
+        raise InputError(f"{name}: expected one of {listed}, got {describe(value)}")
+    return value
+
+
+def seed_rng(seed, name: str = "seed") -> np.random.Generator:
+    """A numpy Generator from an int seed, None (seed 0) or a Generator."""
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if seed is None:
+        seed = 0
+    return np.random.default_rng(positive_int(seed, name, allow_zero=True))
+
+
+def readonly(arr: np.ndarray) -> np.ndarray:
+    """Mark an array read-only and return it (results are immutable)."""
+    arr.setflags(write=False)
+    return arr

@@ -1,0 +1,29 @@
+"""Tunables, in one place.
+
+Change them for a session with plain assignment, e.g. ``gridcov.config.MAX_CELLS = 2**28``.
+"""
+
+#: Largest map, in cells, that loaders and kernels accept. Guards against decompression
+#: bombs and against allocations that cannot fit; 8192 x 8192 by default. Loaders also
+#: take ``max_cells=`` per call.
+MAX_CELLS = 8192 * 8192
+
+#: Resolution (metres per cell) given to maps whose file carries none (images, MovingAI
+#: ``.map``, ``.npy``).
+DEFAULT_RESOLUTION = 0.05
+
+#: ROS map_server defaults for image thresholds.
+DEFAULT_FREE_THRESH = 0.196
+DEFAULT_OCCUPIED_THRESH = 0.65
+
+#: Fast marching seeds every cell whose centre lies within this many cells of a site
+#: with its exact Euclidean distance (a point source seeded as one cell costs several
+#: per cent of accuracy near the source).
+FMM_SEED_RADIUS = 2.0
+
+#: Width, in cells of travel time, of one bucket of the fast-marching queue.
+FMM_BUCKET_WIDTH = 1.0 / 16.0
+
+#: Rows per chunk in the parallel reductions (centroids, moments, cost). Fixed so that
+#: the summation order, and therefore every result, is the same on any number of cores.
+REDUCTION_CHUNK_ROWS = 64

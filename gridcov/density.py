@@ -1,0 +1,189 @@
+"""Information density fields phi on a map.
+
+A density is a plain (H, W) float64 array aligned with the map's cells: the value per
+square metre at each cell centre, zero on obstacles. The integral over a region is the
+sum over its cells times the cell area. Every function here returns a new read-only
+array; :func:`as_density` turns anything the public API accepts into one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ._validate import as_points, positive_number, readonly
+from .errors import DensityError, InputError, describe
+from .grid import GridMap
+
+
+def uniform(grid: GridMap) -> np.ndarray:
+    """1 per m^2 on free cells, 0 on obstacles."""
+    return readonly(grid.free.astype(np.float64))
+
+
+def gaussian_mixture(grid: GridMap, means, *, sigma=None, cov=None, weights=None,
+                     baseline: float = 0.0) -> np.ndarray:
+    """A mixture of 2-D normal densities, plus an optional uniform ``baseline``.
+
+    Parameters
+    ----------
+    means : (K, 2) array_like
+        Component means in world metres.
+    sigma : float or (K,) array_like, optional
+        Isotropic standard deviations in metres. Give ``sigma`` or ``cov``, not both.
+    cov : (2, 2) or (K, 2, 2) array_like, optional
+        Full covariance matrices in m^2, symmetric positive definite.
+    weights : (K,) array_like, optional
+        Non-negative component weights (default 1 each). Each component integrates to
+        its weight over the plane.
+    baseline : float
+        A uniform density added on free cells.
+    """
+    _check_grid(grid)
+    mu = as_points(means, "means")
+    k = len(mu)
+    if not np.isfinite(mu).all():
+        raise DensityError(f"means: expected finite (x, y) positions, got {describe(mu)}")
+    if (sigma is None) == (cov is None):
+        raise InputError("gaussian_mixture: give exactly one of sigma (isotropic) or cov (full covariance)")
+    if sigma is not None:
+        s = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (k,)) if np.ndim(sigma) <= 1 else None
+        if s is None or s.shape != (k,) or not (np.isfinite(s).all() and (s > 0).all()):
+            raise DensityError(f"sigma: expected a positive number or {k} positive numbers, got {describe(sigma)}")
+        covs = np.einsum("k,ij->kij", s ** 2, np.eye(2))
+    else:
+        c = np.asarray(cov, dtype=np.float64)
+        if c.shape == (2, 2):
+            c = np.broadcast_to(c, (k, 2, 2))
+        if c.shape != (k, 2, 2) or not np.isfinite(c).all():
+            raise DensityError(f"cov: expected a (2, 2) or ({k}, 2, 2) array of finite numbers, "
+                               f"got shape {np.shape(cov)}")
+        if not np.allclose(c, np.swapaxes(c, 1, 2)):
+            raise DensityError("cov: expected symmetric covariance matrices")
+        if (np.linalg.eigvalsh(c) <= 0).any():
+            raise DensityError("cov: expected positive definite covariance matrices (all eigenvalues > 0)")
+        covs = np.array(c)
+    w = np.ones(k) if weights is None else np.asarray(weights, dtype=np.float64)
+    if w.shape != (k,) or not (np.isfinite(w).all() and (w >= 0).all()):
+        raise DensityError(f"weights: expected {k} non-negative numbers, got {describe(weights)}")
+    base = positive_number(baseline, "baseline", allow_zero=True)
+    x, y = grid.cell_centres()
+    xx, yy = np.meshgrid(x, y)
+    field = np.full(grid.shape, base)
+    for m, cv, wt in zip(mu, covs, w):
+        inv = np.linalg.inv(cv)
+        dx, dy = xx - m[0], yy - m[1]
+        q = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy
+        field += wt * np.exp(-0.5 * q) / (2 * np.pi * np.sqrt(np.linalg.det(cv)))
+    return _finish(grid, field, "gaussian_mixture")
+
+
+def from_array(grid: GridMap, values) -> np.ndarray:
+    """A density from an (H, W) array of finite non-negative numbers; zeroed on obstacles."""
+    _check_grid(grid)
+    try:
+        arr = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DensityError(f"density: expected an array of numbers, got {describe(values)}") from None
+    if arr.shape != grid.shape:
+        raise DensityError(f"density (shape {arr.shape}) must have the same shape as the map "
+                           f"(shape {grid.shape})")
+    return _finish(grid, arr, "density")
+
+
+def from_callable(grid: GridMap, func) -> np.ndarray:
+    """A density from ``func(x, y)``, called once with (H, W) arrays of cell-centre coordinates."""
+    _check_grid(grid)
+    if not callable(func):
+        raise DensityError(f"density: expected a callable f(x, y), got {describe(func)}")
+    x, y = grid.cell_centres()
+    xx, yy = np.meshgrid(x, y)
+    try:
+        out = func(xx, yy)
+    except Exception as exc:
+        raise DensityError(f"density: calling f(x, y) on arrays of cell centres failed "
+                           f"({type(exc).__name__}: {exc}); f must accept numpy arrays") from None
+    arr = np.asarray(out, dtype=np.float64)
+    if arr.shape == ():
+        arr = np.full(grid.shape, float(arr))
+    if arr.shape != grid.shape:
+        raise DensityError(f"density: f(x, y) returned shape {arr.shape}, expected the map's shape {grid.shape}")
+    return _finish(grid, arr, "density f(x, y)")
+
+
+def from_image(grid: GridMap, image, *, resize: bool = False, invert: bool = False) -> np.ndarray:
+    """A density from an image covering the same extent as the map: brighter is denser.
+
+    The value is the mean of the colour channels scaled to 0..1 (alpha ignored), or one
+    minus that with ``invert``. The image must have the map's size in pixels; with
+    ``resize=True`` an image of any size is first resampled to the map's size by area
+    averaging (both are taken to span the map's whole extent).
+    """
+    _check_grid(grid)
+    if isinstance(image, (str, Path)):
+        from .maps import read_image_channels
+
+        channels, has_alpha = read_image_channels(Path(image), None, what="density image")
+        if has_alpha:
+            channels = channels[:, :, :-1]
+        gray = channels.mean(axis=2) / 255.0
+        name = str(image)
+    else:
+        gray = np.asarray(image, dtype=np.float64)
+        if gray.ndim == 3:
+            gray = gray.mean(axis=2)
+        if gray.ndim != 2:
+            raise DensityError(f"image: expected a 2-D or (H, W, C) array, got shape {np.shape(image)}")
+        name = "image"
+    if gray.shape != grid.shape:
+        if not resize:
+            raise DensityError(f"{name} (size {gray.shape[1]} x {gray.shape[0]} pixels) must match the "
+                               f"map ({grid.shape[1]} x {grid.shape[0]} cells); pass resize=True to resample it")
+        import cv2
+
+        gray = cv2.resize(gray, (grid.shape[1], grid.shape[0]), interpolation=cv2.INTER_AREA)
+    if invert:
+        gray = 1.0 - gray
+    return _finish(grid, gray, name)
+
+
+def as_density(grid: GridMap, density, name: str = "density") -> np.ndarray:
+    """Coerce what the API accepts as a density: None (uniform), an array or a callable."""
+    if density is None:
+        return uniform(grid)
+    if callable(density):
+        return from_callable(grid, density)
+    if isinstance(density, np.ndarray) and density.dtype == np.float64 and not density.flags.writeable:
+        if density.shape == grid.shape and _is_clean(grid, density):
+            return density  # already one of ours
+    return from_array(grid, density)
+
+
+def _is_clean(grid: GridMap, field: np.ndarray) -> bool:
+    return bool(np.isfinite(field).all() and (field >= 0).all() and not field[~grid.free].any()
+                and field[grid.free].any())
+
+
+def _check_grid(grid) -> None:
+    if not isinstance(grid, GridMap):
+        raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+
+
+def _finish(grid: GridMap, field: np.ndarray, name: str) -> np.ndarray:
+    """Validate, zero on obstacles, mark read-only."""
+    if not np.isfinite(field).all():
+        bad = np.argwhere(~np.isfinite(field))[0]
+        raise DensityError(f"{name}: expected finite values, got {field[tuple(bad)]} at cell "
+                           f"(row {bad[0]}, col {bad[1]})")
+    if (field < 0).any():
+        bad = np.argwhere(field < 0)[0]
+        raise DensityError(f"{name}: expected non-negative values, got {field[tuple(bad)]:g} at cell "
+                           f"(row {bad[0]}, col {bad[1]})")
+    out = np.where(grid.free, field, 0.0)
+    if not out.any():
+        raise DensityError(f"{name}: has no mass on free space (all zero on the map's free cells)")
+    return readonly(out)
+
+
+__all__ = ["uniform", "gaussian_mixture", "from_array", "from_callable", "from_image", "as_density"]

@@ -1,0 +1,297 @@
+"""The occupancy grid: an immutable free-space mask with a resolution and a world frame.
+
+Conventions
+-----------
+* Arrays are indexed ``(row, col)``; row 0 is the top row of the image.
+* World points are ``(x, y)`` in metres with y pointing up. ``origin`` is the world
+  position of the lower-left corner of the lower-left cell, as in ROS map_server.
+* The centre of cell ``(r, c)`` is ``x = ox + (c + 0.5) * res``,
+  ``y = oy + (H - r - 0.5) * res``.
+* Everything outside the grid is occupied.
+* Motion is 8-connected without corner cutting: a diagonal step needs both orthogonal
+  cells beside it free. Free space is therefore connected exactly when it is
+  4-connected, which is what :meth:`GridMap.components` reports.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from . import config
+from ._validate import as_cells, as_points, positive_number, readonly
+from .errors import CellLimitError, InputError, describe
+
+_FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
+
+
+def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
+    """Refuse a grid of more than ``max_cells`` cells (``config.MAX_CELLS`` by default)."""
+    limit = config.MAX_CELLS if max_cells is None else int(max_cells)
+    cells = int(np.prod(shape, dtype=object))
+    if cells > limit:
+        raise CellLimitError(
+            f"{name}: map of {shape[0]} x {shape[1]} = {cells} cells exceeds the cell limit of "
+            f"{limit}; pass max_cells= or set gridcov.config.MAX_CELLS to allow it")
+
+
+class GridMap:
+    """An immutable occupancy grid.
+
+    Parameters
+    ----------
+    free : (H, W) array_like of bool
+        True where a robot may be. Copied; the copy is read-only.
+    resolution : float
+        Metres per cell (> 0).
+    origin : (x, y)
+        World position, in metres, of the lower-left corner of the lower-left cell.
+    unknown : (H, W) array_like of bool, optional
+        Cells the source map marked unknown. Informational: whether they are free was
+        decided when the map was built (obstacles unless the user said otherwise).
+    name : str, optional
+        Where the map came from, for summaries and error messages.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> grid = GridMap(free=np.ones((4, 6), bool), resolution=0.5, origin=(-1.0, 2.0))
+    >>> grid.cell_to_world([[3, 0]])
+    array([[-0.75,  2.25]])
+    >>> grid.world_to_cell([[-0.75, 2.25]])
+    array([[3, 0]])
+    """
+
+    __slots__ = ("_free", "_resolution", "_origin", "_unknown", "_name", "_cache")
+
+    def __init__(self, free, resolution: float = config.DEFAULT_RESOLUTION,
+                 origin=(0.0, 0.0), *, unknown=None, name: str | None = None):
+        free_arr = np.asarray(free)
+        if free_arr.ndim != 2 or free_arr.shape[0] == 0 or free_arr.shape[1] == 0:
+            raise InputError(f"free: expected a non-empty 2-D array (H, W), got shape {free_arr.shape}")
+        if free_arr.dtype != np.bool_:
+            if not (np.issubdtype(free_arr.dtype, np.integer) and np.isin(free_arr, (0, 1)).all()):
+                raise InputError(f"free: expected a bool array (or integers 0/1), got {describe(free_arr)}")
+        check_cell_limit(free_arr.shape, "free")
+        res = positive_number(resolution, "resolution")
+        org = as_points(origin, "origin")
+        if org.shape[0] != 1 or not np.isfinite(org).all():
+            raise InputError(f"origin: expected one finite (x, y) pair, got {describe(origin)}")
+        unk = None
+        if unknown is not None:
+            unk = np.asarray(unknown)
+            if unk.shape != free_arr.shape:
+                raise InputError(f"unknown (shape {unk.shape}) must have the same shape as free "
+                                 f"(shape {free_arr.shape})")
+            unk = readonly(unk.astype(bool, copy=True))
+        object.__setattr__(self, "_free", readonly(free_arr.astype(bool, copy=True)))
+        object.__setattr__(self, "_resolution", res)
+        object.__setattr__(self, "_origin", (float(org[0, 0]), float(org[0, 1])))
+        object.__setattr__(self, "_unknown", unk)
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_cache", {})
+
+    def __setattr__(self, key, value):
+        raise AttributeError("GridMap is immutable; methods such as inflate() return a new map")
+
+    # -- basic properties -------------------------------------------------------------
+    @property
+    def free(self) -> np.ndarray:
+        """(H, W) read-only bool array, True on free cells."""
+        return self._free
+
+    @property
+    def resolution(self) -> float:
+        """Metres per cell."""
+        return self._resolution
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World (x, y) of the lower-left corner of the lower-left cell."""
+        return self._origin
+
+    @property
+    def unknown(self) -> np.ndarray | None:
+        """(H, W) read-only bool array of cells the source marked unknown, or None."""
+        return self._unknown
+
+    @property
+    def name(self) -> str | None:
+        return self._name
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._free.shape
+
+    @property
+    def cell_area(self) -> float:
+        """Area of one cell in m^2."""
+        return self._resolution ** 2
+
+    @property
+    def free_count(self) -> int:
+        """Number of free cells."""
+        if "free_count" not in self._cache:
+            self._cache["free_count"] = int(np.count_nonzero(self._free))
+        return self._cache["free_count"]
+
+    @property
+    def free_area(self) -> float:
+        """Free area in m^2."""
+        return self.free_count * self.cell_area
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """World bounds ``(xmin, xmax, ymin, ymax)`` in metres."""
+        h, w = self.shape
+        ox, oy = self._origin
+        return (ox, ox + w * self._resolution, oy, oy + h * self._resolution)
+
+    # -- conversions ------------------------------------------------------------------
+    def world_to_cell(self, xy) -> np.ndarray:
+        """(N, 2) int64 ``(row, col)`` of the cells holding world points ``xy``.
+
+        Points on a shared cell edge go to the cell above/right of it. Cells outside the
+        grid are returned as they fall (use :meth:`contains` or :meth:`is_free`).
+        """
+        pts = as_points(xy, "xy", allow_empty=True)
+        h = self.shape[0]
+        col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
+        row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
+        if not (np.isfinite(col).all() and np.isfinite(row_from_bottom).all()):
+            raise InputError(f"xy: expected finite coordinates, got {describe(pts)} with NaN or inf")
+        return np.stack([h - 1 - row_from_bottom, col], axis=1).astype(np.int64)
+
+    def cell_to_world(self, rc) -> np.ndarray:
+        """(N, 2) float64 world ``(x, y)`` of the centres of cells ``rc``."""
+        cells = as_cells(rc, "rc")
+        h = self.shape[0]
+        x = self._origin[0] + (cells[:, 1] + 0.5) * self._resolution
+        y = self._origin[1] + (h - cells[:, 0] - 0.5) * self._resolution
+        return np.stack([x, y], axis=1)
+
+    def contains(self, rc) -> np.ndarray:
+        """(N,) bool: which cells lie inside the grid."""
+        cells = as_cells(rc, "rc")
+        h, w = self.shape
+        return (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
+
+    def is_free(self, xy) -> np.ndarray:
+        """(N,) bool: which world points lie in a free cell (outside the grid is occupied)."""
+        cells = self.world_to_cell(xy)
+        inside = self.contains(cells)
+        out = np.zeros(len(cells), dtype=bool)
+        out[inside] = self._free[cells[inside, 0], cells[inside, 1]]
+        return out
+
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """World ``x`` (W,) of each column's centres and ``y`` (H,) of each row's."""
+        h, w = self.shape
+        x = self._origin[0] + (np.arange(w) + 0.5) * self._resolution
+        y = self._origin[1] + (h - np.arange(h) - 0.5) * self._resolution
+        return x, y
+
+    # -- derived maps and analysis ----------------------------------------------------
+    def inflate(self, radius_m: float) -> "GridMap":
+        """A new map with obstacles grown by a Euclidean radius (configuration space).
+
+        A free cell stays free only if its centre is farther than ``radius_m`` from the
+        centre of every obstacle cell, counting the ring of out-of-bounds cells around
+        the grid as obstacles. ``radius_m = 0`` returns an equal map.
+        """
+        import cv2
+
+        radius = positive_number(radius_m, "radius_m", allow_zero=True)
+        if radius == 0:
+            return self._with_free(self._free)
+        padded = np.pad(self._free, 1, constant_values=False).astype(np.uint8)
+        # DIST_MASK_PRECISE is the exact Euclidean transform (Felzenszwalb-Huttenlocher).
+        dist_cells = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE,
+                                           dstType=cv2.CV_64F)[1:-1, 1:-1]
+        return self._with_free(self._free & (dist_cells * self._resolution > radius))
+
+    def _with_free(self, free: np.ndarray) -> "GridMap":
+        return GridMap(free, self._resolution, self._origin, unknown=self._unknown, name=self._name)
+
+    def components(self) -> tuple[np.ndarray, int]:
+        """Connected components of free space under the motion graph.
+
+        Returns ``(labels, count)``: (H, W) int32 labels 0..count-1 on free cells and -1
+        on obstacles. Components are numbered in raster order of their first cell.
+        """
+        if "components" not in self._cache:
+            labels, count = ndimage.label(self._free, structure=_FOUR_CONNECTED)
+            labels = labels.astype(np.int32) - 1
+            self._cache["components"] = (readonly(labels), int(count))
+        return self._cache["components"]
+
+    def largest_component(self) -> "GridMap":
+        """A new map keeping only the largest free component (ties: the first in raster order)."""
+        labels, count = self.components()
+        if count <= 1:
+            return self._with_free(self._free)
+        sizes = np.bincount(labels[labels >= 0], minlength=count)
+        return self._with_free(labels == int(np.argmax(sizes)))
+
+    def summary(self) -> dict:
+        """Size, resolution, extent, free area and fractions, unknown cells, components."""
+        h, w = self.shape
+        _, count = self.components()
+        unknown_cells = 0 if self._unknown is None else int(np.count_nonzero(self._unknown))
+        xmin, xmax, ymin, ymax = self.extent
+        return {
+            "name": self._name,
+            "rows": h,
+            "cols": w,
+            "resolution_m": self._resolution,
+            "origin_m": list(self._origin),
+            "extent_m": [xmin, xmax, ymin, ymax],
+            "free_cells": self.free_count,
+            "free_area_m2": self.free_area,
+            "free_fraction": self.free_count / (h * w),
+            "unknown_cells": unknown_cells,
+            "unknown_fraction": unknown_cells / (h * w),
+            "components": count,
+        }
+
+    def describe(self) -> str:
+        """A readable multi-line summary."""
+        s = self.summary()
+        xmin, xmax, ymin, ymax = s["extent_m"]
+        lines = [
+            f"map         {s['name'] or '(array)'}",
+            f"size        {s['rows']} rows x {s['cols']} cols ({s['rows'] * s['cols']} cells)",
+            f"resolution  {s['resolution_m']:g} m/cell",
+            f"extent      x {xmin:g} .. {xmax:g} m, y {ymin:g} .. {ymax:g} m",
+            f"free        {s['free_cells']} cells, {s['free_area_m2']:.2f} m^2 "
+            f"({100 * s['free_fraction']:.1f} %)",
+            f"unknown     {s['unknown_cells']} cells ({100 * s['unknown_fraction']:.1f} %)",
+            f"components  {s['components']}",
+        ]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        h, w = self.shape
+        name = f", name={self._name!r}" if self._name else ""
+        return (f"GridMap({h}x{w}, resolution={self._resolution:g}, origin={self._origin}, "
+                f"free={self.free_count}{name})")
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, GridMap):
+            return NotImplemented
+        return (self._resolution == other._resolution and self._origin == other._origin
+                and np.array_equal(self._free, other._free))
+
+    __hash__ = None
+
+    def __reduce__(self):
+        # Pickling (multiprocessing, Dask) rebuilds through the validating constructor.
+        return (_rebuild, (np.asarray(self._free), self._resolution, self._origin,
+                           None if self._unknown is None else np.asarray(self._unknown), self._name))
+
+
+def _rebuild(free, resolution, origin, unknown, name):
+    return GridMap(free, resolution, origin, unknown=unknown, name=name)
+
+
+__all__ = ["GridMap", "check_cell_limit"]

@@ -1,0 +1,24 @@
+"""Shared test fixtures: bundled map paths and small worlds."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+MAPS = ROOT / "maps"
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture
+def maps_dir():
+    return MAPS
+
+
+@pytest.fixture
+def small_free():
+    """A 6 x 8 free mask with an L-shaped wall."""
+    free = np.ones((6, 8), bool)
+    free[1:5, 3] = False
+    free[4, 3:7] = False
+    return free

@@ -2,14 +2,15 @@
 
 from . import config, density, synthetic
 from .errors import (CellLimitError, DensityError, GridcovError, InputError, MapFileError,
-                     MapFormatError, OutputExistsError, SiteError)
+                     MapFormatError, OutputExistsError, SiteError, GridcovWarning)
 from .grid import GridMap
 from .maps import load_map, save_map
+from .partition import Partition, geodesic_voronoi
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "GridMap", "load_map", "save_map", "density", "synthetic", "config",
+    "GridMap", "load_map", "save_map", "geodesic_voronoi", "Partition", "density", "synthetic", "config",
     "GridcovError", "InputError", "MapFormatError", "MapFileError", "SiteError",
-    "DensityError", "CellLimitError", "OutputExistsError", "__version__",
+    "DensityError", "CellLimitError", "OutputExistsError", "GridcovWarning", "__version__",
 ]

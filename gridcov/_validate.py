@@ -19,6 +19,8 @@ def as_points(value, name: str, *, allow_empty: bool = False) -> np.ndarray:
                          f"got {describe(value)}") from None
     if arr.ndim == 1 and arr.shape[0] == 2:
         arr = arr.reshape(1, 2)
+    if arr.size == 0:
+        arr = arr.reshape(0, 2)
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise InputError(f"{name}: expected an (N, 2) array of (x, y) points, got shape {arr.shape}")
     if arr.shape[0] == 0 and not allow_empty:

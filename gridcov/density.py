@@ -18,8 +18,11 @@ from .grid import GridMap
 
 
 def uniform(grid: GridMap) -> np.ndarray:
-    """1 per m^2 on free cells, 0 on obstacles."""
-    return readonly(grid.free.astype(np.float64))
+    """1 per m^2 on free cells, 0 on obstacles (one read-only array per map)."""
+    cached = grid._cache.get("uniform_density")
+    if cached is None:
+        cached = grid._cache["uniform_density"] = readonly(grid.free.astype(np.float64))
+    return cached
 
 
 def gaussian_mixture(grid: GridMap, means, *, sigma=None, cov=None, weights=None,

@@ -61,3 +61,7 @@ def describe(value, limit: int = 60) -> str:
     if len(text) > limit:
         text = f"{type(value).__name__} {text[: limit - 3 - len(type(value).__name__)]}..."
     return text
+
+
+class GridcovWarning(UserWarning):
+    """Something was adjusted on the user's behalf (a site snapped to free space, ...)."""

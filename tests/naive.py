@@ -100,3 +100,51 @@ def motion_graph(free: np.ndarray, resolution: float = 1.0):
             weights.append(np.full(src.size, resolution * (math.sqrt(2.0) if dr and dc else 1.0)))
     return csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(h * w, h * w))
+
+
+def segment_crosses_box(p, q, box, eps=1e-12):
+    """Does the segment p-q pass through the open interior of box (x0, x1, y0, y1)?
+    Liang-Barsky clipping against the box shrunk by eps."""
+    x0, x1, y0, y1 = box[0] + eps, box[1] - eps, box[2] + eps, box[3] - eps
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    t0, t1 = 0.0, 1.0
+    for pk, qk in ((-dx, p[0] - x0), (dx, x1 - p[0]), (-dy, p[1] - y0), (dy, y1 - p[1])):
+        if pk == 0:
+            if qk < 0:
+                return False
+            continue
+        t = qk / pk
+        if pk < 0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return False
+    return t0 < t1
+
+
+def geodesic_around_boxes(p, targets, boxes):
+    """Exact shortest-path lengths in the plane from p to each target, around
+    axis-aligned box obstacles: Dijkstra on the visibility graph of the box corners."""
+    corners = [np.array(c, float) for (x0, x1, y0, y1) in boxes
+               for c in ((x0, y0), (x0, y1), (x1, y0), (x1, y1))]
+    p = np.asarray(p, float)
+
+    def visible(a, b):
+        return not any(segment_crosses_box(a, b, box) for box in boxes)
+
+    nodes = [p] + corners
+    n = len(nodes)
+    dist = np.full(n, np.inf)
+    dist[0] = 0.0
+    done = np.zeros(n, bool)
+    for _ in range(n):
+        i = int(np.argmin(np.where(done, np.inf, dist)))
+        done[i] = True
+        for j in range(n):
+            if not done[j] and visible(nodes[i], nodes[j]):
+                dist[j] = min(dist[j], dist[i] + float(np.hypot(*(nodes[i] - nodes[j]))))
+    out = []
+    for q in np.asarray(targets, float):
+        out.append(min(dist[i] + float(np.hypot(*(nodes[i] - q))) for i in range(n) if visible(nodes[i], q)))
+    return np.array(out)

@@ -1,0 +1,275 @@
+"""Multi-source Dijkstra on the 8-connected, no-corner-cutting grid.
+
+Exact Dijkstra with a Dial bucket queue and no heap. Edge lengths are 1 and sqrt(2)
+cells. Buckets are one cell of distance wide: the shortest edge is one cell, so no cell
+can improve another cell of its own bucket, and the cells of a bucket may be taken in
+any order. Pops and pushes are O(1); only three buckets are ever live.
+
+Distances are kept in fixed point with ``shift`` fractional bits: an orthogonal step
+adds ``2**shift`` and a diagonal step ``round(sqrt(2) * 2**shift)``. ``shift`` is the
+most that cannot overflow on the map (a shortest path visits a cell at most once):
+44 bits up to about 130 000 free cells, 41 at a million, 35 at 8192 x 8192. Integer
+sums are exact and associative, so two paths with the same numbers of orthogonal and
+diagonal steps have bit-equal lengths and an equal-length tie is a true tie, given to
+the lowest site index. Paths with different step counts never tie, and their order is
+that of exact arithmetic unless their lengths differ by less than about 1e-11
+relative. Converted to metres, distances agree with a float64 Dijkstra to about 1e-13.
+
+One int64 array serves as distance and cell state: -1 on obstacles (and the padding
+ring), ``UNREACHED`` on free cells not reached yet. A comparison ``new < old`` is then
+false for obstacles and settled cells alike, so the kernel needs no separate state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .common import SQRT2
+
+MAX_SHIFT = 44
+UNREACHED = np.int64(np.iinfo(np.int64).max)
+OBSTACLE_DIST = np.int64(-1)
+_BUCKET_MARGIN = 8  # a popped cell pushes at most 8 entries
+
+
+@nb.njit(cache=True, nogil=True)
+def init_padded(free, dist, labels, row_start, row_stop):
+    """Fill rows [row_start, row_stop) of the padded dist/labels from an (H, W) mask.
+
+    Row index is in padded coordinates (0 .. H + 1); rows 0 and H + 1 are the border.
+    """
+    h, w = free.shape
+    pw = w + 2
+    for pr in range(row_start, row_stop):
+        base = pr * pw
+        if pr == 0 or pr == h + 1:
+            for pc in range(pw):
+                dist[base + pc] = OBSTACLE_DIST
+                labels[base + pc] = -1
+            continue
+        dist[base] = OBSTACLE_DIST
+        labels[base] = -1
+        dist[base + pw - 1] = OBSTACLE_DIST
+        labels[base + pw - 1] = -1
+        r = pr - 1
+        for c in range(w):
+            dist[base + c + 1] = UNREACHED if free[r, c] else OBSTACLE_DIST
+            labels[base + c + 1] = -1
+
+
+@nb.njit(cache=True, nogil=True)
+def seed_sites(dist, labels, seeds, buckets, blen):
+    """Put each site's cell in bucket 0; a cell already held by a lower index is skipped.
+
+    Returns the number of sites that got their cell."""
+    placed = 0
+    for k in range(seeds.shape[0]):
+        s = seeds[k]
+        if labels[s] >= 0:
+            continue
+        labels[s] = k
+        dist[s] = 0
+        buckets[0, blen[0]] = s
+        blen[0] += 1
+        placed += 1
+    return placed
+
+
+@nb.njit(cache=True, nogil=True)
+def grow(dist, labels, pw, shift, buckets, blen, cursor, first_step, site_rc, want_first_step):
+    """Run the bucket queue until it is empty (returns 0) or a bucket is nearly full
+    (returns 1; grow ``buckets`` and call again: ``cursor`` holds where to resume).
+
+    ``cursor`` = [current bucket, position in it, count of empty buckets in a row].
+    With ``want_first_step``, ``first_step[:, v]`` receives the unit direction of the
+    first step of v's shortest paths from its site, averaged over v's shortest-path
+    predecessors (the site's own cell contributes the direction from the site's exact
+    position, ``site_rc`` in cell coordinates, to v).
+    """
+    cap = buckets.shape[1] - _BUCKET_MARGIN
+    one = np.int64(1) << shift
+    diagonal = np.int64(round(SQRT2 * 2.0 ** shift))
+    cur = cursor[0]
+    i = cursor[1]
+    empty_run = cursor[2]
+    while True:
+        b = cur & 3
+        if blen[b] == 0:
+            empty_run += 1
+            if empty_run > 3:
+                break
+            cur += 1
+            i = 0
+            continue
+        empty_run = 0
+        while i < blen[b]:
+            if blen[(b + 1) & 3] >= cap or blen[(b + 2) & 3] >= cap:
+                cursor[0] = cur
+                cursor[1] = i
+                cursor[2] = empty_run
+                return 1
+            v = buckets[b, i]
+            i += 1
+            lab = labels[v]
+            dv = dist[v]
+            if want_first_step:
+                _first_step_at(v, lab, dv, pw, one, diagonal, dist, labels, first_step, site_rc)
+            dn = dist[v - pw]
+            de = dist[v + 1]
+            ds = dist[v + pw]
+            dw = dist[v - 1]
+            nd = dv + one
+            nb_ = (nd >> shift) & 3
+            if nd < dn:
+                u = v - pw
+                dist[u] = nd
+                labels[u] = lab
+                buckets[nb_, blen[nb_]] = u
+                blen[nb_] += 1
+            elif nd == dn and lab < labels[v - pw]:
+                labels[v - pw] = lab
+            if nd < de:
+                u = v + 1
+                dist[u] = nd
+                labels[u] = lab
+                buckets[nb_, blen[nb_]] = u
+                blen[nb_] += 1
+            elif nd == de and lab < labels[v + 1]:
+                labels[v + 1] = lab
+            if nd < ds:
+                u = v + pw
+                dist[u] = nd
+                labels[u] = lab
+                buckets[nb_, blen[nb_]] = u
+                blen[nb_] += 1
+            elif nd == ds and lab < labels[v + pw]:
+                labels[v + pw] = lab
+            if nd < dw:
+                u = v - 1
+                dist[u] = nd
+                labels[u] = lab
+                buckets[nb_, blen[nb_]] = u
+                blen[nb_] += 1
+            elif nd == dw and lab < labels[v - 1]:
+                labels[v - 1] = lab
+            # diagonals: only where both orthogonal cells beside the step are free
+            nd = dv + diagonal
+            nb_ = (nd >> shift) & 3
+            fn = dn >= 0
+            fe = de >= 0
+            fs = ds >= 0
+            fw = dw >= 0
+            for u, ok in ((v - pw + 1, fn and fe), (v + pw + 1, fs and fe),
+                          (v + pw - 1, fs and fw), (v - pw - 1, fn and fw)):
+                if ok:
+                    du = dist[u]
+                    if nd < du:
+                        dist[u] = nd
+                        labels[u] = lab
+                        buckets[nb_, blen[nb_]] = u
+                        blen[nb_] += 1
+                    elif nd == du and lab < labels[u]:
+                        labels[u] = lab
+        blen[b] = 0
+        cur += 1
+        i = 0
+    cursor[0] = cur
+    cursor[1] = 0
+    cursor[2] = empty_run
+    return 0
+
+
+@nb.njit(cache=True, nogil=True)
+def _first_step_at(v, lab, dv, pw, one, diagonal, dist, labels, first_step, site_rc):
+    if dv == 0:
+        first_step[0, v] = 0.0
+        first_step[1, v] = 0.0
+        return
+    sx = 0.0
+    sy = 0.0
+    for d in range(8):
+        if d == 0:
+            n = v + pw       # step n -> v goes north (row - 1)
+        elif d == 1:
+            n = v - 1        # east
+        elif d == 2:
+            n = v - pw       # south
+        elif d == 3:
+            n = v + 1        # west
+        elif d == 4:
+            n = v + pw - 1   # north-east
+        elif d == 5:
+            n = v - pw - 1   # south-east
+        elif d == 6:
+            n = v - pw + 1   # south-west
+        else:
+            n = v + pw + 1   # north-west
+        dn = dist[n]
+        if dn < 0 or labels[n] != lab:
+            continue
+        if d < 4:
+            if dn + one != dv:
+                continue
+        else:
+            if dn + diagonal != dv:
+                continue
+            # the corner rule, seen from n: the two cells beside the step n -> v
+            side_a = n - pw if (d == 4 or d == 7) else n + pw
+            side_b = n + 1 if (d == 4 or d == 5) else n - 1
+            if dist[side_a] < 0 or dist[side_b] < 0:
+                continue
+        if dn == 0:
+            # from the site's exact position (row, col) to v's centre; x = col, y = -row
+            ex = (v % pw - 1) - site_rc[lab, 1]
+            ey = -((v // pw - 1) - site_rc[lab, 0])
+            norm = math.sqrt(ex * ex + ey * ey)
+            if norm > 0:
+                sx += ex / norm
+                sy += ey / norm
+        else:
+            sx += first_step[0, n]
+            sy += first_step[1, n]
+    norm = math.sqrt(sx * sx + sy * sy)
+    if norm > 0:
+        first_step[0, v] = sx / norm
+        first_step[1, v] = sy / norm
+    else:
+        first_step[0, v] = 0.0
+        first_step[1, v] = 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def finalize_distance(dist, labels, resolution, shift, start, stop):
+    """Turn fixed-point distances into float64 metres in place (same buffer, viewed as
+    float64 by the caller afterwards): inf wherever the label is -1."""
+    out = dist.view(np.float64)
+    scale = resolution / 2.0 ** shift
+    for i in range(start, stop):
+        if labels[i] < 0:
+            out[i] = np.inf
+        else:
+            out[i] = np.float64(dist[i]) * scale
+
+
+def fixed_point_shift(free_cells: int) -> int:
+    """Fractional bits such that no shortest path on a map with ``free_cells`` free
+    cells can overflow an int64 (sqrt(2) per cell at most, with room to add one step)."""
+    bound = max(1, free_cells) * 1.5 + 2
+    return int(min(MAX_SHIFT, 62 - math.ceil(math.log2(bound))))
+
+
+def bucket_store(capacity: int, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """Four FIFO buckets of ``capacity`` entries (plus margin) and their lengths; int32
+    entries when every flat index fits."""
+    dtype = np.int32 if n_cells < 2 ** 31 else np.int64
+    return (np.empty((4, capacity + _BUCKET_MARGIN), dtype=dtype), np.zeros(4, dtype=np.int64))
+
+
+def enlarge(buckets: np.ndarray) -> np.ndarray:
+    """A bucket store of twice the capacity holding the same entries."""
+    bigger = np.empty((4, 2 * (buckets.shape[1] - _BUCKET_MARGIN) + _BUCKET_MARGIN), dtype=buckets.dtype)
+    bigger[:, : buckets.shape[1]] = buckets
+    return bigger

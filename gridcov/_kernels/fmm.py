@@ -1,0 +1,282 @@
+"""Fast marching (Sethian) with labels carried by the front.
+
+* Travel time T solves |grad T| = 1 on free cells with the upwind 4-neighbour scheme,
+  first or second order (second order where two frozen cells of the same site line up).
+* Each site is seeded with its exact Euclidean distance on every free cell within
+  ``config.FMM_SEED_RADIUS`` cells of it that it sees in a straight line; a point source
+  seeded as one cell costs several per cent of accuracy near the source.
+* A cell's value is computed separately from the frozen neighbours of each site that
+  borders it and the smallest wins (ties to the lowest site index): the fronts of two
+  sites never mix in one update, so distances stay right up to the cell boundaries.
+* The queue is an untidy bucket queue (Yatziv, Bartesaghi and Sapiro 2006): FIFO buckets
+  ``config.FMM_BUCKET_WIDTH`` cells of travel time wide. Pops and pushes are O(1); cells
+  of one bucket are frozen in arrival order, which perturbs T by a fraction of the
+  bucket width.
+* With ``want_first_step`` each cell gets the direction of the first step of its
+  shortest path, extended along the characteristics the way extension velocities are:
+  the upwind-weighted mean of its upwind neighbours' directions.
+
+Hot loops call only scalar helpers: a numba call that passes arrays costs far more
+than the arithmetic here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .. import config
+from .common import segment_is_free
+
+OBSTACLE = np.uint8(0)
+FAR = np.uint8(1)
+TRIAL = np.uint8(2)
+FROZEN = np.uint8(3)
+SEED = np.uint8(4)   # exact seed value, waiting in the queue; never recomputed
+UNLABELLED = np.int32(np.iinfo(np.int32).min)  # ~UNLABELLED is larger than any site
+_MARGIN = 8
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _solve(b0, a0, has0, b1, a1, has1, h):
+    """Upwind time from one value per axis (beta, alpha); returns (t, w0, w1), the
+    weights being each axis' share of the upwind gradient.
+
+    alpha is 1 (first order) or 9/4 (second order), so the divisions by sqrt(alpha) and
+    by alpha0 + alpha1 are multiplications by constants."""
+    if has0 and has1:
+        aa = a0 + a1
+        bb = a0 * b0 + a1 * b1
+        cc = a0 * b0 * b0 + a1 * b1 * b1 - h * h
+        disc = bb * bb - aa * cc
+        if disc >= 0.0:
+            if aa == 2.0:
+                inv_aa = 0.5
+            elif aa == 3.25:
+                inv_aa = 1.0 / 3.25
+            else:
+                inv_aa = 1.0 / 4.5
+            t = (bb + math.sqrt(disc)) * inv_aa
+            if t >= b0 and t >= b1:
+                return t, a0 * (t - b0), a1 * (t - b1)
+    t0 = b0 + (h if a0 == 1.0 else h * (2.0 / 3.0)) if has0 else np.inf
+    t1 = b1 + (h if a1 == 1.0 else h * (2.0 / 3.0)) if has1 else np.inf
+    if t0 <= t1:
+        return t0, 1.0, 0.0
+    return t1, 0.0, 1.0
+
+
+@nb.njit(cache=True, nogil=True)
+def _seed(state, T, labels, first_step, pw, site_rc, radius, resolution, want_first_step):
+    """Exact distances on the free cells each site sees within ``radius`` cells.
+    Returns the flat indices of the seeded cells."""
+    hp = state.shape[0] // pw
+    r_int = int(math.ceil(radius))
+    span = 2 * r_int + 1
+    seeded = np.empty(site_rc.shape[0] * span * span, dtype=np.int64)
+    n_seeded = 0
+    for k in range(site_rc.shape[0]):
+        pr = site_rc[k, 0]
+        pc = site_rc[k, 1]
+        r0 = int(math.floor(pr + 0.5))
+        c0 = int(math.floor(pc + 0.5))
+        for dr in range(-r_int, r_int + 1):
+            for dc in range(-r_int, r_int + 1):
+                r = r0 + dr
+                c = c0 + dc
+                if r < 0 or c < 0 or r >= hp - 2 or c >= pw - 2:
+                    continue
+                i = (r + 1) * pw + c + 1
+                if state[i] == OBSTACLE:
+                    continue
+                er = r - pr
+                ec = c - pc
+                d = math.sqrt(er * er + ec * ec)
+                if d > radius and not (dr == 0 and dc == 0):
+                    continue
+                if not segment_is_free(state, pw, pr, pc, float(r), float(c)):
+                    continue
+                t = d * resolution
+                if t < T[i] or (t == T[i] and k < ~labels[i]):
+                    if state[i] != SEED:
+                        seeded[n_seeded] = i
+                        n_seeded += 1
+                    T[i] = t
+                    labels[i] = ~k
+                    state[i] = SEED
+                    if want_first_step:
+                        first_step[0, i] = ec / d if d > 0 else 0.0
+                        first_step[1, i] = -er / d if d > 0 else 0.0
+    return seeded[:n_seeded]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def march(state, T, labels, first_step, pw, resolution, order, bucket_width,
+          buckets, blen, cursor, want_first_step):
+    """Freeze cells in bucket order until the queue is empty (returns 0) or a bucket may
+    be full (returns 1; enlarge ``buckets`` and call again with the same cursor).
+
+    ``labels`` holds a frozen cell's site as is and a waiting cell's site complemented
+    (``~site``, negative), ``UNLABELLED`` elsewhere: ``labels[n] == site`` alone says
+    "n is frozen and belongs to site". Freezing v changes only the candidate of v's site
+    at its neighbours (the candidates of other sites there depend on cells that did
+    not change), so only that one is recomputed and compared with the current best.
+    """
+    n_buckets = buckets.shape[0]
+    mask = n_buckets - 1
+    cap = buckets.shape[1] - _MARGIN
+    h = resolution
+    inv_width = 1.0 / bucket_width
+    cur = cursor[0]
+    i = cursor[1]
+    empty_run = cursor[2]
+    fullest = 0
+    for s in range(n_buckets):
+        fullest = max(fullest, blen[s])
+    while True:
+        b = cur & mask
+        if blen[b] == 0:
+            empty_run += 1
+            if empty_run > n_buckets:
+                break
+            cur += 1
+            i = 0
+            continue
+        empty_run = 0
+        while i < blen[b]:
+            if fullest >= cap:  # a bound: drained buckets are not subtracted
+                cursor[0] = cur
+                cursor[1] = i
+                cursor[2] = empty_run
+                return 1
+            v = buckets[b, i]
+            i += 1
+            sv = state[v]
+            if sv != TRIAL and sv != SEED:
+                continue
+            state[v] = FROZEN
+            lab = ~labels[v]
+            labels[v] = lab
+            for q in range(4):
+                if q == 0:
+                    u = v - pw
+                elif q == 1:
+                    u = v + 1
+                elif q == 2:
+                    u = v + pw
+                else:
+                    u = v - 1
+                su = state[u]
+                if su != FAR and su != TRIAL:
+                    continue
+                # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
+                te = T[u + 1] if labels[u + 1] == lab else np.inf
+                tw = T[u - 1] if labels[u - 1] == lab else np.inf
+                tn = T[u - pw] if labels[u - pw] == lab else np.inf
+                ts = T[u + pw] if labels[u + pw] == lab else np.inf
+                if te <= tw:
+                    b0 = te
+                    n0 = u + 1
+                    step0 = 1
+                else:
+                    b0 = tw
+                    n0 = u - 1
+                    step0 = -1
+                if tn <= ts:
+                    b1 = tn
+                    n1 = u - pw
+                    step1 = -pw
+                else:
+                    b1 = ts
+                    n1 = u + pw
+                    step1 = pw
+                has0 = b0 < np.inf
+                has1 = b1 < np.inf
+                a0 = 1.0
+                a1 = 1.0
+                if order == 2:
+                    if has0 and labels[n0 + step0] == lab and T[n0 + step0] <= b0:
+                        a0 = 2.25
+                        b0 = (4.0 * b0 - T[n0 + step0]) * (1.0 / 3.0)
+                    if has1 and labels[n1 + step1] == lab and T[n1 + step1] <= b1:
+                        a1 = 2.25
+                        b1 = (4.0 * b1 - T[n1 + step1]) * (1.0 / 3.0)
+                t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
+                t_old = T[u]
+                if t < t_old or (t == t_old and lab < ~labels[u]):
+                    T[u] = t
+                    labels[u] = ~lab
+                    state[u] = TRIAL
+                    if want_first_step:
+                        sx = 0.0
+                        sy = 0.0
+                        if has0 and w0 > 0:
+                            sx += w0 * first_step[0, n0]
+                            sy += w0 * first_step[1, n0]
+                        if has1 and w1 > 0:
+                            sx += w1 * first_step[0, n1]
+                            sy += w1 * first_step[1, n1]
+                        norm = math.sqrt(sx * sx + sy * sy)
+                        if norm == 0:  # degenerate weights: take v's own direction
+                            sx = first_step[0, v]
+                            sy = first_step[1, v]
+                            norm = math.sqrt(sx * sx + sy * sy)
+                        first_step[0, u] = sx / norm if norm > 0 else 0.0
+                        first_step[1, u] = sy / norm if norm > 0 else 0.0
+                    bucket = int(t * inv_width)
+                    if bucket < cur:
+                        bucket = cur
+                    # an entry waiting in this same bucket already stands for u
+                    if su == FAR or bucket < max(cur, int(t_old * inv_width)):
+                        slot = bucket & mask
+                        buckets[slot, blen[slot]] = u
+                        blen[slot] += 1
+                        if blen[slot] > fullest:
+                            fullest = blen[slot]
+        blen[b] = 0
+        cur += 1
+        i = 0
+    cursor[0] = cur
+    cursor[1] = 0
+    cursor[2] = empty_run
+    return 0
+
+
+def run_fmm(grid, pts, order: int, want_first_step: bool):
+    """Labels (int32), T (float64 metres) and optional first-step directions, all flat
+    and padded, for sites at world points ``pts``."""
+    from .common import padded_state
+
+    h, w = grid.shape
+    pw = w + 2
+    state = padded_state(grid.free)  # 0 obstacle, 1 free = FAR
+    n = state.size
+    T = np.full(n, np.inf)
+    labels = np.full(n, UNLABELLED, dtype=np.int32)
+    first = np.zeros((2, n)) if want_first_step else np.zeros((2, 1))
+    col = (pts[:, 0] - grid.origin[0]) / grid.resolution - 0.5
+    row = (h - 0.5) - (pts[:, 1] - grid.origin[1]) / grid.resolution
+    radius = float(config.FMM_SEED_RADIUS)
+    seeded = _seed(state, T, labels, first, pw, np.stack([row, col], axis=1), radius,
+                   grid.resolution, want_first_step)
+    width = grid.resolution * float(config.FMM_BUCKET_WIDTH)
+    # live buckets span the seeds' radius plus one cell of travel time, plus slack
+    n_buckets = 1 << int(math.ceil(math.log2((radius + 1.0) / float(config.FMM_BUCKET_WIDTH) + 3)))
+    capacity = max(4096, 4 * (h + w), len(seeded))
+    buckets = np.empty((n_buckets, capacity + _MARGIN), dtype=np.int32 if n < 2 ** 31 else np.int64)
+    blen = np.zeros(n_buckets, dtype=np.int64)
+    slots = (T[seeded] / width).astype(np.int64) & (n_buckets - 1)
+    for slot in range(n_buckets):
+        members = seeded[slots == slot]
+        buckets[slot, : len(members)] = members
+        blen[slot] = len(members)
+    cursor = np.zeros(3, dtype=np.int64)
+    while march(state, T, labels, first, pw, grid.resolution, order, width,
+                buckets, blen, cursor, want_first_step):
+        bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - _MARGIN) + _MARGIN), dtype=buckets.dtype)
+        bigger[:, : buckets.shape[1]] = buckets
+        buckets = bigger
+    labels[labels < 0] = -1  # every reached cell ends frozen; the rest are unreachable
+    return labels, T, (first if want_first_step else None)

@@ -1,0 +1,50 @@
+"""Row-chunked work on both cores with threads and nogil kernels.
+
+Kernels here are plain ``@njit(nogil=True, cache=True)`` functions on a row range;
+numba's ``parallel=True`` would defeat ``cache=True``. Chunks are fixed by
+``config.REDUCTION_CHUNK_ROWS``, never by the number of threads, and partial results
+are combined in chunk order: every result is the same on one core or many.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+from . import config
+
+_lock = threading.Lock()
+_pool: ThreadPoolExecutor | None = None
+
+
+def worker_count() -> int:
+    """Threads used for chunked kernels: ``config.THREADS`` or the cores available."""
+    if config.THREADS:
+        return max(1, int(config.THREADS))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _executor() -> ThreadPoolExecutor:
+    global _pool
+    with _lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max_workers=worker_count(), thread_name_prefix="gridcov")
+        return _pool
+
+
+def row_chunks(n_rows: int, chunk_rows: int | None = None) -> list[tuple[int, int]]:
+    """Fixed [start, stop) row ranges covering 0..n_rows."""
+    step = max(1, int(chunk_rows or config.REDUCTION_CHUNK_ROWS))
+    return [(start, min(start + step, n_rows)) for start in range(0, n_rows, step)]
+
+
+def map_chunks(func, chunks) -> list:
+    """Call ``func(start, stop)`` on every chunk, on the worker threads when there is
+    more than one chunk and more than one worker; results come back in chunk order."""
+    if len(chunks) <= 1 or worker_count() == 1:
+        return [func(start, stop) for start, stop in chunks]
+    return list(_executor().map(lambda chunk: func(*chunk), chunks))

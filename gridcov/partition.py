@@ -1,0 +1,333 @@
+"""Geodesic Voronoi partitions: which site is nearest to every free cell along free paths.
+
+``geodesic_voronoi(grid, sites)`` grows every site's cell at once, by exact multi-source
+Dijkstra on the 8-connected no-corner-cutting grid (``method="dijkstra"``) or by fast
+marching, whose distances approximate the Euclidean length of the shortest free path
+(``method="fmm"``).
+
+Ties go to the lowest site index. Two sites in one cell: the lower index owns the cell
+and all that grows from it; the other gets an empty cell (area 0) until it moves.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._kernels import common, dijkstra, fmm, reduce
+from ._parallel import map_chunks, row_chunks
+from ._validate import as_points, choice, readonly
+from .density import as_density
+from .errors import GridcovWarning, InputError, SiteError, describe
+from .grid import GridMap
+
+METHODS = ("dijkstra", "fmm")
+
+
+@dataclass(frozen=True, eq=False)
+class Partition:
+    """A geodesic Voronoi partition of a map's free space.
+
+    Attributes
+    ----------
+    grid : GridMap
+    sites : (N, 2) ndarray of float
+        Site positions in world metres (after snapping, when asked).
+    site_cells : (N, 2) ndarray of int
+        The (row, col) cell of each site.
+    labels : (H, W) ndarray of int32
+        Index of each cell's nearest site; -1 on obstacles and unreachable cells.
+    distance : (H, W) ndarray of float64
+        Metres to the nearest site along free paths; inf where unreachable.
+    method : str
+        ``"dijkstra"`` or ``"fmm"``.
+    density : (H, W) ndarray of float64
+        The density the masses were taken with (uniform, 1 per m^2, when none was given).
+    snapped : (N,) ndarray of bool
+        Which sites ``snap=True`` moved to free space.
+
+    Derived on first use: ``area``, ``mass``, ``centroids``, ``neighbors``, ``cost``,
+    ``unreachable_cells``, ``unreachable_fraction``, ``unreachable_components``,
+    ``empty_sites``.
+    """
+
+    grid: GridMap
+    sites: np.ndarray
+    site_cells: np.ndarray
+    method: str
+    density: np.ndarray
+    snapped: np.ndarray
+    _labels_flat: np.ndarray = field(repr=False)
+    _dist_flat: np.ndarray = field(repr=False)
+    _first_step: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def labels(self) -> np.ndarray:
+        return common.crop(self._labels_flat, self.grid.shape)
+
+    @property
+    def distance(self) -> np.ndarray:
+        return common.crop(self._dist_flat, self.grid.shape)
+
+    @property
+    def n_sites(self) -> int:
+        return len(self.sites)
+
+    @functools.cached_property
+    def _moments(self):
+        h, w = self.grid.shape
+        n = self.n_sites
+        pw = w + 2
+
+        def chunk(start, stop):
+            sums = np.zeros((n, reduce.N_MOMENTS))
+            bbox = np.empty((n, 4), dtype=np.int64)
+            bbox[:, 0::2] = np.iinfo(np.int64).max
+            bbox[:, 1::2] = -1
+            reduce.accumulate_moments(self._labels_flat, self._dist_flat, self.density, pw,
+                                      start, stop, sums, bbox)
+            return sums, bbox
+
+        parts = map_chunks(chunk, row_chunks(h))
+        sums = np.zeros((n, reduce.N_MOMENTS))
+        bbox = parts[0][1].copy()
+        for part_sums, part_bbox in parts:  # fixed chunk order: identical on any core count
+            sums += part_sums
+            bbox[:, 0::2] = np.minimum(bbox[:, 0::2], part_bbox[:, 0::2])
+            bbox[:, 1::2] = np.maximum(bbox[:, 1::2], part_bbox[:, 1::2])
+        return readonly(sums), readonly(bbox)
+
+    @functools.cached_property
+    def area(self) -> np.ndarray:
+        """(N,) m^2 of each site's cell."""
+        return readonly(self._moments[0][:, reduce.COUNT] * self.grid.cell_area)
+
+    @functools.cached_property
+    def mass(self) -> np.ndarray:
+        """(N,) integral of the density over each site's cell."""
+        return readonly(self._moments[0][:, reduce.MASS] * self.grid.cell_area)
+
+    @functools.cached_property
+    def cell_cost(self) -> np.ndarray:
+        """(N,) locational cost of each cell: integral of d^2 phi over it (m^2 x mass)."""
+        return readonly(self._moments[0][:, reduce.MASS_D2] * self.grid.cell_area)
+
+    @functools.cached_property
+    def cost(self) -> float:
+        """The locational cost H = sum_i integral over V_i of d(q, p_i)^2 phi(q) dq."""
+        return float(self.cell_cost.sum())
+
+    @functools.cached_property
+    def bounding_boxes(self) -> np.ndarray:
+        """(N, 4) int: min row, max row, min col, max col of each cell (-1 rows if empty)."""
+        bbox = self._moments[1].copy()
+        empty = bbox[:, 1] < 0
+        bbox[empty] = -1
+        return readonly(bbox)
+
+    @functools.cached_property
+    def centroids(self) -> np.ndarray:
+        """(N, 2) density-weighted mass centroids in world metres; NaN for massless cells.
+
+        A centroid of a non-convex cell can lie on an obstacle or in another cell; the
+        coverage controller projects it (see ``gridcov.coverage``)."""
+        sums = self._moments[0]
+        mass = sums[:, reduce.MASS]
+        out = np.full((self.n_sites, 2), np.nan)
+        has = mass > 0
+        row = sums[has, reduce.MASS_ROW] / mass[has]
+        col = sums[has, reduce.MASS_COL] / mass[has]
+        h = self.grid.shape[0]
+        res = self.grid.resolution
+        ox, oy = self.grid.origin
+        out[has, 0] = ox + (col + 0.5) * res
+        out[has, 1] = oy + (h - row - 0.5) * res
+        return readonly(out)
+
+    @functools.cached_property
+    def neighbors(self) -> np.ndarray:
+        """(M, 2) int array of site pairs (i < j) whose cells share a cell edge, sorted."""
+        h, w = self.grid.shape
+        n = self.n_sites
+
+        def chunk(start, stop):
+            codes = np.empty(2 * (stop - start) * w, dtype=np.int64)
+            count = reduce.boundary_pairs(self._labels_flat, w + 2, h, w, start, stop, n, codes)
+            return codes[:count]
+
+        codes = np.unique(np.concatenate(map_chunks(chunk, row_chunks(h))))
+        return readonly(np.stack([codes // n, codes % n], axis=1).astype(np.int64).reshape(-1, 2))
+
+    @functools.cached_property
+    def unreachable_cells(self) -> int:
+        """Free cells that no site can reach (their component holds no site)."""
+        return int(self.grid.free_count - self._moments[0][:, reduce.COUNT].sum())
+
+    @property
+    def unreachable_fraction(self) -> float:
+        """Fraction of the free cells that no site can reach."""
+        return self.unreachable_cells / self.grid.free_count if self.grid.free_count else 0.0
+
+    @functools.cached_property
+    def unreachable_components(self) -> int:
+        """Free components that hold no site."""
+        comp, count = self.grid.components()
+        held = np.unique(comp[self.site_cells[:, 0], self.site_cells[:, 1]])
+        return int(count - len(held))
+
+    @functools.cached_property
+    def empty_sites(self) -> np.ndarray:
+        """Indices of sites whose cell is empty (another site shares their grid cell)."""
+        return readonly(np.flatnonzero(self._moments[0][:, reduce.COUNT] == 0))
+
+    def __repr__(self) -> str:
+        return (f"Partition({self.n_sites} sites, method={self.method!r}, map {self.grid.shape[0]}x"
+                f"{self.grid.shape[1]}, unreachable {100 * self.unreachable_fraction:.1f} %)")
+
+
+def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "sites"):
+    """Validate sites in world metres; returns (positions, cells, snapped mask).
+
+    A site that is not finite is always an error. A site outside the map or on an
+    obstacle is an error, or with ``snap=True`` is moved to the centre of the free cell
+    nearest to it (Euclidean, ties to the first in raster order), with a
+    :class:`GridcovWarning`.
+    """
+    if not isinstance(grid, GridMap):
+        raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+    pts = as_points(sites, name)
+    bad = ~np.isfinite(pts).all(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise SiteError(f"{name}[{k}]: expected finite (x, y) metres, got ({pts[k, 0]}, {pts[k, 1]})")
+    cells = grid.world_to_cell(pts)
+    inside = grid.contains(cells)
+    free = np.zeros(len(pts), dtype=bool)
+    free[inside] = grid.free[cells[inside, 0], cells[inside, 1]]
+    snapped = ~free
+    if snapped.any():
+        if not snap:
+            k = int(np.flatnonzero(snapped)[0])
+            x, y = pts[k]
+            r, c = cells[k]
+            if not inside[k]:
+                xmin, xmax, ymin, ymax = grid.extent
+                raise SiteError(f"{name}[{k}] at ({x:g}, {y:g}) m is outside the map (cell ({r}, {c}); "
+                                f"the map spans x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g}); "
+                                f"pass snap=True to move it to the nearest free cell")
+            raise SiteError(f"{name}[{k}] at ({x:g}, {y:g}) m lies on an obstacle (cell ({r}, {c})); "
+                            f"pass snap=True to move it to the nearest free cell")
+        if grid.free_count == 0:
+            raise SiteError(f"{name}: the map has no free cell to snap sites to")
+        for k in np.flatnonzero(snapped):
+            cells[k] = nearest_free_cell(grid, pts[k])
+        pts[snapped] = grid.cell_to_world(cells[snapped])
+        moved = ", ".join(f"{k} -> ({pts[k, 0]:g}, {pts[k, 1]:g})" for k in np.flatnonzero(snapped)[:5])
+        more = "" if snapped.sum() <= 5 else f" and {int(snapped.sum()) - 5} more"
+        warnings.warn(f"{name}: moved {int(snapped.sum())} site(s) to the nearest free cell: {moved}{more}",
+                      GridcovWarning, stacklevel=3)
+    return pts, cells, snapped
+
+
+def nearest_free_cell(grid: GridMap, point) -> np.ndarray:
+    """(row, col) of the free cell whose centre is nearest to a world point (Euclidean;
+    ties go to the first in raster order). The map must have a free cell."""
+    from scipy import ndimage
+
+    h, w = grid.shape
+    rc = grid.world_to_cell([point])[0]
+    r0, c0 = int(np.clip(rc[0], 0, h - 1)), int(np.clip(rc[1], 0, w - 1))
+    if "nearest_free" not in grid._cache:
+        grid._cache["nearest_free"] = ndimage.distance_transform_edt(~grid.free, return_indices=True)[1]
+    near = grid._cache["nearest_free"][:, r0, c0]
+    # the clamped cell's nearest free cell bounds the answer; search the window it spans
+    bound = np.hypot(*(grid.cell_to_world([near])[0] - point)) / grid.resolution + 1.5
+    span = int(np.ceil(bound)) + abs(int(rc[0]) - r0) + abs(int(rc[1]) - c0)
+    rows = slice(max(0, r0 - span), min(h, r0 + span + 1))
+    cols = slice(max(0, c0 - span), min(w, c0 + span + 1))
+    window = np.argwhere(grid.free[rows, cols]) + [rows.start, cols.start]
+    d2 = np.sum((grid.cell_to_world(window) - point) ** 2, axis=1)
+    return window[int(np.argmin(d2))]
+
+
+def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=None,
+                     snap: bool = False, order: int = 2, first_step: bool = False) -> Partition:
+    """The geodesic Voronoi partition of ``grid``'s free space by ``sites``.
+
+    Parameters
+    ----------
+    grid : GridMap
+    sites : (N, 2) array_like
+        Site (robot) positions in world metres.
+    method : {"dijkstra", "fmm"}
+        ``"dijkstra"``: exact shortest paths on the 8-connected grid without corner
+        cutting (edges 1 and sqrt(2) cells). ``"fmm"``: fast marching, an approximation
+        of the Euclidean length of the shortest free path, each site seeded with exact
+        distances within ``config.FMM_SEED_RADIUS`` cells.
+    density : array_like or callable, optional
+        Information density for the masses (uniform, 1 per m^2, by default).
+    snap : bool
+        Move sites outside the map or on obstacles to the nearest free cell (with a
+        warning) instead of raising :class:`SiteError`.
+    order : {1, 2}
+        Fast marching order (``method="fmm"`` only).
+    first_step : bool
+        Also compute each cell's first-step direction from its site (for the geodesic
+        gradient law of the coverage controller).
+
+    Returns
+    -------
+    Partition
+    """
+    if not isinstance(grid, GridMap):
+        raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+    method = choice(method, "method", METHODS)
+    if order not in (1, 2):
+        raise InputError(f"order: expected 1 or 2, got {describe(order)}")
+    phi = as_density(grid, density)
+    pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
+    if method == "dijkstra":
+        labels, dist, steps_dir = _run_dijkstra(grid, pts, cells, first_step)
+    else:
+        labels, dist, steps_dir = fmm.run_fmm(grid, pts, order, first_step)
+    return Partition(grid=grid, sites=readonly(pts), site_cells=readonly(cells), method=method,
+                     density=phi, snapped=readonly(snapped), _labels_flat=readonly(labels),
+                     _dist_flat=readonly(dist),
+                     _first_step=None if steps_dir is None else readonly(steps_dir))
+
+
+def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_first_step: bool):
+    h, w = grid.shape
+    pw = w + 2
+    n_padded = (h + 2) * pw
+    dist = np.empty(n_padded, dtype=np.int64)
+    labels = np.empty(n_padded, dtype=np.int32)
+    # memory-bound passes: a second thread does not pay (measured), so these run serially
+    dijkstra.init_padded(grid.free, dist, labels, 0, h + 2)
+    seeds = common.padded_index(cells[:, 0], cells[:, 1], w)
+    # a bucket holds the cells of one cell-wide band of every front; double when full
+    buckets, blen = dijkstra.bucket_store(max(4096, 16 * (h + w)), n_padded)
+    dijkstra.seed_sites(dist, labels, seeds, buckets, blen)
+    first = np.zeros((2, n_padded)) if want_first_step else np.zeros((2, 1))
+    site_rc = _continuous_cells(grid, pts)
+    cursor = np.zeros(3, dtype=np.int64)
+    shift = dijkstra.fixed_point_shift(grid.free_count)
+    while dijkstra.grow(dist, labels, pw, shift, buckets, blen, cursor, first, site_rc,
+                        want_first_step):
+        buckets = dijkstra.enlarge(buckets)
+    dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, n_padded)
+    return labels, dist.view(np.float64), (first if want_first_step else None)
+
+
+def _continuous_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:
+    """(N, 2) float (row, col) of world points, cell centres at integers."""
+    h = grid.shape[0]
+    col = (pts[:, 0] - grid.origin[0]) / grid.resolution - 0.5
+    row = (h - 0.5) - (pts[:, 1] - grid.origin[1]) / grid.resolution
+    return np.stack([row, col], axis=1)
+
+
+__all__ = ["Partition", "geodesic_voronoi", "prepare_sites", "METHODS"]

@@ -6,11 +6,13 @@ from .errors import (CellLimitError, DensityError, GridcovError, InputError, Map
 from .grid import GridMap
 from .maps import load_map, save_map
 from .partition import Partition, geodesic_voronoi
+from .coverage import Coverage, CoverageRun, Sensing, lloyd, start_positions
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "GridMap", "load_map", "save_map", "geodesic_voronoi", "Partition", "density", "synthetic", "config",
+    "GridMap", "load_map", "save_map", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing",
+    "start_positions", "density", "synthetic", "config",
     "GridcovError", "InputError", "MapFormatError", "MapFileError", "SiteError",
     "DensityError", "CellLimitError", "OutputExistsError", "GridcovWarning", "__version__",
 ]

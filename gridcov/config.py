@@ -21,6 +21,10 @@ DEFAULT_OCCUPIED_THRESH = 0.65
 #: per cent of accuracy near the source).
 FMM_SEED_RADIUS = 2.0
 
+#: Fast marching calls a cell seen from its site when its travel time is within this
+#: fraction of the straight-line distance (the marcher's own error is up to 2.5 %).
+FMM_VISIBLE_SLACK = 0.03
+
 #: Width, in cells of travel time, of one bucket of the fast-marching queue. Half a
 #: cell keeps the error of the ordering far below that of the scheme (the maximum
 #: error on an empty map is unchanged from 1/16 down); a whole cell does not.
@@ -28,7 +32,7 @@ FMM_BUCKET_WIDTH = 0.5
 
 #: Rows per chunk in the parallel reductions (centroids, moments, cost). Fixed so that
 #: the summation order, and therefore every result, is the same on any number of cores.
-REDUCTION_CHUNK_ROWS = 64
+REDUCTION_CHUNK_ROWS = 256
 
 #: Threads for the row-chunked kernels (initialisation, moments, distance conversion);
 #: 0 means one per available core. Results do not depend on it.

@@ -8,6 +8,7 @@ array; :func:`as_density` turns anything the public API accepts into one.
 
 from __future__ import annotations
 
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ def uniform(grid: GridMap) -> np.ndarray:
     """1 per m^2 on free cells, 0 on obstacles (one read-only array per map)."""
     cached = grid._cache.get("uniform_density")
     if cached is None:
-        cached = grid._cache["uniform_density"] = readonly(grid.free.astype(np.float64))
+        cached = grid._cache["uniform_density"] = _remember(grid, readonly(grid.free.astype(np.float64)))
     return cached
 
 
@@ -151,21 +152,22 @@ def from_image(grid: GridMap, image, *, resize: bool = False, invert: bool = Fal
     return _finish(grid, gray, name)
 
 
+# Densities this module made or checked, by id, with the map they were checked for:
+# a controller passes the same array every step and it is checked once.
+_checked: dict[int, tuple] = {}
+
+
 def as_density(grid: GridMap, density, name: str = "density") -> np.ndarray:
     """Coerce what the API accepts as a density: None (uniform), an array or a callable."""
     if density is None:
         return uniform(grid)
     if callable(density):
         return from_callable(grid, density)
-    if isinstance(density, np.ndarray) and density.dtype == np.float64 and not density.flags.writeable:
-        if density.shape == grid.shape and _is_clean(grid, density):
-            return density  # already one of ours
+    if isinstance(density, np.ndarray):
+        entry = _checked.get(id(density))
+        if entry is not None and entry[0]() is density and entry[1]() is grid:
+            return density
     return from_array(grid, density)
-
-
-def _is_clean(grid: GridMap, field: np.ndarray) -> bool:
-    return bool(np.isfinite(field).all() and (field >= 0).all() and not field[~grid.free].any()
-                and field[grid.free].any())
 
 
 def _check_grid(grid) -> None:
@@ -186,7 +188,13 @@ def _finish(grid: GridMap, field: np.ndarray, name: str) -> np.ndarray:
     out = np.where(grid.free, field, 0.0)
     if not out.any():
         raise DensityError(f"{name}: has no mass on free space (all zero on the map's free cells)")
-    return readonly(out)
+    return _remember(grid, readonly(out))
+
+
+def _remember(grid: GridMap, field: np.ndarray) -> np.ndarray:
+    key = id(field)
+    _checked[key] = (weakref.ref(field, lambda _, key=key: _checked.pop(key, None)), weakref.ref(grid))
+    return field
 
 
 __all__ = ["uniform", "gaussian_mixture", "from_array", "from_callable", "from_image", "as_density"]

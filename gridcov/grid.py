@@ -62,7 +62,7 @@ class GridMap:
     array([[3, 0]])
     """
 
-    __slots__ = ("_free", "_resolution", "_origin", "_unknown", "_name", "_cache")
+    __slots__ = ("_free", "_resolution", "_origin", "_unknown", "_name", "_cache", "__weakref__")
 
     def __init__(self, free, resolution: float = config.DEFAULT_RESOLUTION,
                  origin=(0.0, 0.0), *, unknown=None, name: str | None = None):

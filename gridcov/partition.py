@@ -62,7 +62,7 @@ class Partition:
     snapped: np.ndarray
     _labels_flat: np.ndarray = field(repr=False)
     _dist_flat: np.ndarray = field(repr=False)
-    _first_step: np.ndarray | None = field(default=None, repr=False)
+    _first_waypoint: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def labels(self) -> np.ndarray:
@@ -254,7 +254,7 @@ def nearest_free_cell(grid: GridMap, point) -> np.ndarray:
 
 
 def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=None,
-                     snap: bool = False, order: int = 2, first_step: bool = False) -> Partition:
+                     snap: bool = False, order: int = 2, first_waypoints: bool = False) -> Partition:
     """The geodesic Voronoi partition of ``grid``'s free space by ``sites``.
 
     Parameters
@@ -274,9 +274,10 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
         warning) instead of raising :class:`SiteError`.
     order : {1, 2}
         Fast marching order (``method="fmm"`` only).
-    first_step : bool
-        Also compute each cell's first-step direction from its site (for the geodesic
-        gradient law of the coverage controller).
+    first_waypoints : bool
+        Also find, for each cell, the first point after the site on its shortest path
+        (the cell itself where the site sees it): the direction from the site to it is
+        the path's first step, used by the coverage controller's geodesic gradient law.
 
     Returns
     -------
@@ -290,16 +291,16 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     phi = as_density(grid, density)
     pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
     if method == "dijkstra":
-        labels, dist, steps_dir = _run_dijkstra(grid, pts, cells, first_step)
+        labels, dist, waypoints = _run_dijkstra(grid, pts, cells, first_waypoints)
     else:
-        labels, dist, steps_dir = fmm.run_fmm(grid, pts, order, first_step)
+        labels, dist, waypoints = fmm.run_fmm(grid, pts, order, first_waypoints)
     return Partition(grid=grid, sites=readonly(pts), site_cells=readonly(cells), method=method,
                      density=phi, snapped=readonly(snapped), _labels_flat=readonly(labels),
                      _dist_flat=readonly(dist),
-                     _first_step=None if steps_dir is None else readonly(steps_dir))
+                     _first_waypoint=None if waypoints is None else readonly(waypoints))
 
 
-def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_first_step: bool):
+def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool):
     h, w = grid.shape
     pw = w + 2
     n_padded = (h + 2) * pw
@@ -311,15 +312,15 @@ def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_first_
     # a bucket holds the cells of one cell-wide band of every front; double when full
     buckets, blen = dijkstra.bucket_store(max(4096, 16 * (h + w)), n_padded)
     dijkstra.seed_sites(dist, labels, seeds, buckets, blen)
-    first = np.zeros((2, n_padded)) if want_first_step else np.zeros((2, 1))
+    first = np.zeros((2, n_padded)) if want_waypoints else np.zeros((2, 1))
     site_rc = _continuous_cells(grid, pts)
     cursor = np.zeros(3, dtype=np.int64)
     shift = dijkstra.fixed_point_shift(grid.free_count)
     while dijkstra.grow(dist, labels, pw, shift, buckets, blen, cursor, first, site_rc,
-                        want_first_step):
+                        want_waypoints):
         buckets = dijkstra.enlarge(buckets)
     dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, n_padded)
-    return labels, dist.view(np.float64), (first if want_first_step else None)
+    return labels, dist.view(np.float64), (first if want_waypoints else None)
 
 
 def _continuous_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:

@@ -148,3 +148,52 @@ def geodesic_around_boxes(p, targets, boxes):
     for q in np.asarray(targets, float):
         out.append(min(dist[i] + float(np.hypot(*(nodes[i] - q))) for i in range(n) if visible(nodes[i], q)))
     return np.array(out)
+
+
+def clip_polygon(poly, a, b):
+    """Sutherland-Hodgman: keep the part of polygon ``poly`` where a . x <= b."""
+    out = []
+    n = len(poly)
+    for k in range(n):
+        p, q = poly[k], poly[(k + 1) % n]
+        fp, fq = a @ p - b, a @ q - b
+        if fp <= 0:
+            out.append(p)
+        if fp * fq < 0:
+            out.append(p + (q - p) * (fp / (fp - fq)))
+    return np.array(out) if out else np.zeros((0, 2))
+
+
+def voronoi_cells_in_box(sites, box):
+    """Exact Euclidean Voronoi cells of ``sites`` clipped to box (x0, x1, y0, y1), as
+    polygons: each cell is the box cut by the bisector half-planes of every other site."""
+    x0, x1, y0, y1 = box
+    square = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+    cells = []
+    for i, p in enumerate(sites):
+        poly = square
+        for j, q in enumerate(sites):
+            if i != j and len(poly):
+                # |x - p|^2 <= |x - q|^2  <=>  2 (q - p) . x <= |q|^2 - |p|^2
+                poly = clip_polygon(poly, 2 * (q - p), q @ q - p @ p)
+        cells.append(poly)
+    return cells
+
+
+def polygon_area_centroid(poly):
+    x, y = poly[:, 0], poly[:, 1]
+    xs, ys = np.roll(x, -1), np.roll(y, -1)
+    cross = x * ys - xs * y
+    area = cross.sum() / 2
+    return area, np.array([((x + xs) * cross).sum(), ((y + ys) * cross).sum()]) / (6 * area)
+
+
+def polygon_second_moment(poly, p):
+    """Integral over the polygon of |q - p|^2 dq (uniform density), exactly: a fan of
+    triangles from p, each A/6 (|b|^2 + |c|^2 + b.c) with b, c relative to p."""
+    total = 0.0
+    for k in range(len(poly)):
+        b, c = poly[k] - p, poly[(k + 1) % len(poly)] - p
+        area = (b[0] * c[1] - b[1] * c[0]) / 2
+        total += area / 6 * (b @ b + c @ c + b @ c)
+    return total

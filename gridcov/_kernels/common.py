@@ -85,15 +85,18 @@ def segment_is_free(state, padded_width, r0, c0, r1, c1):
     else:
         t_max_y = inf
     n_steps = abs(ix_end - ix) + abs(iy_end - iy)
+    # crossings this close are treated as through the corner (both side cells checked),
+    # so round-off never lets a line slip between two diagonal obstacles
+    eps = 1e-9
     for _ in range(n_steps + 1):
         if state[(iy + 1) * padded_width + ix + 1] == 0:
             return False
         if ix == ix_end and iy == iy_end:
             return True
-        if t_max_x < t_max_y:
+        if t_max_x < t_max_y - eps:
             ix += step_x
             t_max_x += t_delta_x
-        elif t_max_y < t_max_x:
+        elif t_max_y < t_max_x - eps:
             iy += step_y
             t_max_y += t_delta_y
         else:

@@ -79,15 +79,14 @@ def seed_sites(dist, labels, seeds, buckets, blen):
 
 
 @nb.njit(cache=True, nogil=True)
-def grow(dist, labels, pw, shift, buckets, blen, cursor, first_step, site_rc, want_first_step):
+def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want_waypoints):
     """Run the bucket queue until it is empty (returns 0) or a bucket is nearly full
     (returns 1; grow ``buckets`` and call again: ``cursor`` holds where to resume).
 
     ``cursor`` = [current bucket, position in it, count of empty buckets in a row].
-    With ``want_first_step``, ``first_step[:, v]`` receives the unit direction of the
-    first step of v's shortest paths from its site, averaged over v's shortest-path
-    predecessors (the site's own cell contributes the direction from the site's exact
-    position, ``site_rc`` in cell coordinates, to v).
+    With ``want_waypoints``, ``waypoint[:, v]`` receives the (row, col) of the first
+    waypoint of v's shortest path from its site (see ``_first_waypoint_at``; ``site_rc``
+    holds the sites' positions in cell coordinates).
     """
     cap = buckets.shape[1] - _BUCKET_MARGIN
     one = np.int64(1) << shift
@@ -115,8 +114,8 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, first_step, site_rc, wa
             i += 1
             lab = labels[v]
             dv = dist[v]
-            if want_first_step:
-                _first_step_at(v, lab, dv, pw, one, diagonal, dist, labels, first_step, site_rc)
+            if want_waypoints:
+                _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc)
             dn = dist[v - pw]
             de = dist[v + 1]
             ds = dist[v + pw]
@@ -183,16 +182,24 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, first_step, site_rc, wa
 
 
 @nb.njit(cache=True, nogil=True)
-def _first_step_at(v, lab, dv, pw, one, diagonal, dist, labels, first_step, site_rc):
-    if dv == 0:
-        first_step[0, v] = 0.0
-        first_step[1, v] = 0.0
+def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc):
+    """The first point after the site on v's shortest path: v itself where an octile
+    path from the site's cell to v is free (the site sees v), else the first waypoint
+    of a shortest-path predecessor (the first in direction order), which behind a
+    corner is a cell on the ray from the site past that corner."""
+    vr = v // pw - 1
+    vc = v % pw - 1
+    sr = int(math.floor(site_rc[lab, 0] + 0.5))
+    sc = int(math.floor(site_rc[lab, 1] + 0.5))
+    ar = abs(vr - sr)
+    ac = abs(vc - sc)
+    if dv == max(ar, ac) * one + min(ar, ac) * (diagonal - one):
+        waypoint[0, v] = vr
+        waypoint[1, v] = vc
         return
-    sx = 0.0
-    sy = 0.0
     for d in range(8):
         if d == 0:
-            n = v + pw       # step n -> v goes north (row - 1)
+            n = v + pw       # the step n -> v goes north (row - 1)
         elif d == 1:
             n = v - 1        # east
         elif d == 2:
@@ -221,24 +228,9 @@ def _first_step_at(v, lab, dv, pw, one, diagonal, dist, labels, first_step, site
             side_b = n + 1 if (d == 4 or d == 5) else n - 1
             if dist[side_a] < 0 or dist[side_b] < 0:
                 continue
-        if dn == 0:
-            # from the site's exact position (row, col) to v's centre; x = col, y = -row
-            ex = (v % pw - 1) - site_rc[lab, 1]
-            ey = -((v // pw - 1) - site_rc[lab, 0])
-            norm = math.sqrt(ex * ex + ey * ey)
-            if norm > 0:
-                sx += ex / norm
-                sy += ey / norm
-        else:
-            sx += first_step[0, n]
-            sy += first_step[1, n]
-    norm = math.sqrt(sx * sx + sy * sy)
-    if norm > 0:
-        first_step[0, v] = sx / norm
-        first_step[1, v] = sy / norm
-    else:
-        first_step[0, v] = 0.0
-        first_step[1, v] = 0.0
+        waypoint[0, v] = waypoint[0, n]
+        waypoint[1, v] = waypoint[1, n]
+        return
 
 
 @nb.njit(cache=True, nogil=True)

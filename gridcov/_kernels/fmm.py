@@ -12,9 +12,11 @@
   ``config.FMM_BUCKET_WIDTH`` cells of travel time wide. Pops and pushes are O(1); cells
   of one bucket are frozen in arrival order, which perturbs T by a fraction of the
   bucket width.
-* With ``want_first_step`` each cell gets the direction of the first step of its
-  shortest path, extended along the characteristics the way extension velocities are:
-  the upwind-weighted mean of its upwind neighbours' directions.
+* With ``want_waypoints`` each cell gets the first waypoint of its shortest path
+  after the site: the cell itself where its travel time is within
+  ``config.FMM_VISIBLE_SLACK`` of the straight-line distance (the site sees it), else
+  the waypoint of its upwind neighbour, copied (not averaged: behind a corner the
+  waypoint stays on the ray from the site past the corner, with no smearing).
 
 Hot loops call only scalar helpers: a numba call that passes arrays costs far more
 than the arithmetic here.
@@ -69,7 +71,7 @@ def _solve(b0, a0, has0, b1, a1, has1, h):
 
 
 @nb.njit(cache=True, nogil=True)
-def _seed(state, T, labels, first_step, pw, site_rc, radius, resolution, want_first_step):
+def _seed(state, T, labels, waypoint, pw, site_rc, radius, resolution, want_waypoints):
     """Exact distances on the free cells each site sees within ``radius`` cells.
     Returns the flat indices of the seeded cells."""
     hp = state.shape[0] // pw
@@ -106,15 +108,35 @@ def _seed(state, T, labels, first_step, pw, site_rc, radius, resolution, want_fi
                     T[i] = t
                     labels[i] = ~k
                     state[i] = SEED
-                    if want_first_step:
-                        first_step[0, i] = ec / d if d > 0 else 0.0
-                        first_step[1, i] = -er / d if d > 0 else 0.0
+                    if want_waypoints:
+                        waypoint[0, i] = r
+                        waypoint[1, i] = c
     return seeded[:n_seeded]
 
 
+@nb.njit(cache=True, nogil=True)
+def _first_waypoint_at(v, lab, T, labels, pw, h, waypoint, site_rc, slack):
+    vr = v // pw - 1
+    vc = v % pw - 1
+    straight = h * math.hypot(vr - site_rc[lab, 0], vc - site_rc[lab, 1])
+    if T[v] <= straight * (1.0 + slack):
+        waypoint[0, v] = vr
+        waypoint[1, v] = vc
+        return
+    best = -1
+    best_t = np.inf
+    for n in (v - pw, v + 1, v + pw, v - 1):
+        if labels[n] == lab and T[n] < best_t:
+            best_t = T[n]
+            best = n
+    if best >= 0:
+        waypoint[0, v] = waypoint[0, best]
+        waypoint[1, v] = waypoint[1, best]
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def march(state, T, labels, first_step, pw, resolution, order, bucket_width,
-          buckets, blen, cursor, want_first_step):
+def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
+          buckets, blen, cursor, want_waypoints, site_rc, visible_slack):
     """Freeze cells in bucket order until the queue is empty (returns 0) or a bucket may
     be full (returns 1; enlarge ``buckets`` and call again with the same cursor).
 
@@ -159,6 +181,9 @@ def march(state, T, labels, first_step, pw, resolution, order, bucket_width,
             state[v] = FROZEN
             lab = ~labels[v]
             labels[v] = lab
+            if want_waypoints and sv == TRIAL:
+                _first_waypoint_at(v, lab, T, labels, pw, resolution, waypoint, site_rc,
+                                   visible_slack)
             for q in range(4):
                 if q == 0:
                     u = v - pw
@@ -209,22 +234,6 @@ def march(state, T, labels, first_step, pw, resolution, order, bucket_width,
                     T[u] = t
                     labels[u] = ~lab
                     state[u] = TRIAL
-                    if want_first_step:
-                        sx = 0.0
-                        sy = 0.0
-                        if has0 and w0 > 0:
-                            sx += w0 * first_step[0, n0]
-                            sy += w0 * first_step[1, n0]
-                        if has1 and w1 > 0:
-                            sx += w1 * first_step[0, n1]
-                            sy += w1 * first_step[1, n1]
-                        norm = math.sqrt(sx * sx + sy * sy)
-                        if norm == 0:  # degenerate weights: take v's own direction
-                            sx = first_step[0, v]
-                            sy = first_step[1, v]
-                            norm = math.sqrt(sx * sx + sy * sy)
-                        first_step[0, u] = sx / norm if norm > 0 else 0.0
-                        first_step[1, u] = sy / norm if norm > 0 else 0.0
                     bucket = int(t * inv_width)
                     if bucket < cur:
                         bucket = cur
@@ -244,7 +253,7 @@ def march(state, T, labels, first_step, pw, resolution, order, bucket_width,
     return 0
 
 
-def run_fmm(grid, pts, order: int, want_first_step: bool):
+def run_fmm(grid, pts, order: int, want_waypoints: bool):
     """Labels (int32), T (float64 metres) and optional first-step directions, all flat
     and padded, for sites at world points ``pts``."""
     from .common import padded_state
@@ -255,12 +264,12 @@ def run_fmm(grid, pts, order: int, want_first_step: bool):
     n = state.size
     T = np.full(n, np.inf)
     labels = np.full(n, UNLABELLED, dtype=np.int32)
-    first = np.zeros((2, n)) if want_first_step else np.zeros((2, 1))
+    first = np.zeros((2, n)) if want_waypoints else np.zeros((2, 1))
     col = (pts[:, 0] - grid.origin[0]) / grid.resolution - 0.5
     row = (h - 0.5) - (pts[:, 1] - grid.origin[1]) / grid.resolution
     radius = float(config.FMM_SEED_RADIUS)
     seeded = _seed(state, T, labels, first, pw, np.stack([row, col], axis=1), radius,
-                   grid.resolution, want_first_step)
+                   grid.resolution, want_waypoints)
     width = grid.resolution * float(config.FMM_BUCKET_WIDTH)
     # live buckets span the seeds' radius plus one cell of travel time, plus slack
     n_buckets = 1 << int(math.ceil(math.log2((radius + 1.0) / float(config.FMM_BUCKET_WIDTH) + 3)))
@@ -273,10 +282,11 @@ def run_fmm(grid, pts, order: int, want_first_step: bool):
         buckets[slot, : len(members)] = members
         blen[slot] = len(members)
     cursor = np.zeros(3, dtype=np.int64)
+    site_rc = np.stack([row, col], axis=1)
     while march(state, T, labels, first, pw, grid.resolution, order, width,
-                buckets, blen, cursor, want_first_step):
+                buckets, blen, cursor, want_waypoints, site_rc, float(config.FMM_VISIBLE_SLACK)):
         bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - _MARGIN) + _MARGIN), dtype=buckets.dtype)
         bigger[:, : buckets.shape[1]] = buckets
         buckets = bigger
     labels[labels < 0] = -1  # every reached cell ends frozen; the rest are unreachable
-    return labels, T, (first if want_first_step else None)
+    return labels, T, (first if want_waypoints else None)

@@ -43,8 +43,9 @@ def accumulate_moments(labels, dist, density, pw, row_start, row_stop, sums, bbo
 
 
 @nb.njit(cache=True, nogil=True)
-def accumulate_gradient(labels, dist, density, first_step, pw, row_start, row_stop, sums):
-    """Per site: sum of phi * d * u over its cells, u the first-step direction (x, y)."""
+def accumulate_gradient(labels, dist, density, waypoint, site_rc, pw, row_start, row_stop, sums):
+    """Per site: sum of phi * d * u over its cells, u the unit direction (x, y) from the
+    site to the cell's first waypoint (``waypoint`` holds its (row, col))."""
     w = density.shape[1]
     for r in range(row_start, row_stop):
         base = (r + 1) * pw + 1
@@ -53,9 +54,14 @@ def accumulate_gradient(labels, dist, density, first_step, pw, row_start, row_st
             k = labels[i]
             if k < 0:
                 continue
-            weight = density[r, c] * dist[i]
-            sums[k, 0] += weight * first_step[0, i]
-            sums[k, 1] += weight * first_step[1, i]
+            ux = waypoint[1, i] - site_rc[k, 1]
+            uy = site_rc[k, 0] - waypoint[0, i]
+            norm = np.sqrt(ux * ux + uy * uy)
+            if norm == 0:
+                continue
+            weight = density[r, c] * dist[i] / norm
+            sums[k, 0] += weight * ux
+            sums[k, 1] += weight * uy
 
 
 @nb.njit(cache=True, nogil=True)

@@ -1,0 +1,182 @@
+"""Goals in free space and robot motion along shortest free paths.
+
+Positions here are continuous cell coordinates ``(row, col)`` of the unpadded grid:
+cell (r, c) spans [r - 0.5, r + 0.5] x [c - 0.5, c + 0.5], its centre at (r, c).
+Arrays are the partition's flat padded ones.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .common import segment_is_free
+
+SQRT2 = math.sqrt(2.0)
+
+
+@nb.njit(cache=True, nogil=True)
+def nearest_cell_of_label(labels, pw, lab, r0, r1, c0, c1, pr, pc):
+    """Flat index of the cell labelled ``lab`` inside rows r0..r1, cols c0..c1 whose
+    centre is nearest to (pr, pc); ties go to the first in raster order."""
+    best = -1
+    best_d2 = np.inf
+    for r in range(r0, r1 + 1):
+        base = (r + 1) * pw + 1
+        for c in range(c0, c1 + 1):
+            if labels[base + c] == lab:
+                d2 = (r - pr) ** 2 + (c - pc) ** 2
+                if d2 < best_d2:
+                    best_d2 = d2
+                    best = base + c
+    return best
+
+
+@nb.njit(cache=True, nogil=True)
+def trace_to_site(labels, dist, pw, start, out):
+    """Follow shortest-path predecessors from cell ``start`` down to its site.
+
+    From each cell, step to the neighbour of the same site that minimises
+    ``dist[n] + step length`` among those closer to the site (diagonals only where both
+    cells beside the step are free). With Dijkstra distances this is an exact
+    predecessor; with fast marching it descends the travel time. Writes flat indices,
+    ``start`` first, into ``out`` and returns how many; stops at a cell with no closer
+    neighbour (the site's own cell).
+    """
+    lab = labels[start]
+    cur = start
+    n = 0
+    out[n] = cur
+    n += 1
+    while n < out.shape[0]:
+        dc = dist[cur]
+        best = -1
+        best_key = np.inf
+        for d in range(8):
+            if d == 0:
+                nb_ = cur - pw
+            elif d == 1:
+                nb_ = cur + 1
+            elif d == 2:
+                nb_ = cur + pw
+            elif d == 3:
+                nb_ = cur - 1
+            elif d == 4:
+                nb_ = cur - pw + 1
+            elif d == 5:
+                nb_ = cur + pw + 1
+            elif d == 6:
+                nb_ = cur + pw - 1
+            else:
+                nb_ = cur - pw - 1
+            if labels[nb_] != lab or not dist[nb_] < dc:
+                continue
+            if d >= 4:
+                side_a = cur - pw if (d == 4 or d == 7) else cur + pw
+                side_b = cur + 1 if (d == 4 or d == 5) else cur - 1
+                if labels[side_a] < 0 or labels[side_b] < 0:
+                    continue
+                key = dist[nb_] + SQRT2
+            else:
+                key = dist[nb_] + 1.0
+            if key < best_key:
+                best_key = key
+                best = nb_
+        if best < 0:
+            break
+        cur = best
+        out[n] = cur
+        n += 1
+    return n
+
+
+@nb.njit(cache=True, nogil=True)
+def advance(state, pw, path_rc, n_points, budget, walked_rc):
+    """Walk at most ``budget`` (in cells) from path_rc[0] toward path_rc[n_points - 1]
+    along the taut string through the path's points, never through an obstacle.
+
+    ``path_rc`` holds (row, col) points: the robot, the centres of the cells of its grid
+    path, the goal; consecutive points are in one cell or in cells a legal step apart.
+    From the current point the walk heads for the farthest point ahead that it sees in a
+    straight line (looking no farther ahead than the remaining budget can use), so every
+    segment walked is free. Writes the walked polyline (start, turns, end) into
+    ``walked_rc`` and returns (number of its points, length walked).
+    """
+    cr = path_rc[0, 0]
+    cc = path_rc[0, 1]
+    walked_rc[0, 0] = cr
+    walked_rc[0, 1] = cc
+    n_walked = 1
+    remaining = budget
+    walked = 0.0
+    idx = 0
+    while idx < n_points - 1 and remaining > 0.0:
+        j = idx + 1
+        along = math.hypot(path_rc[j, 0] - cr, path_rc[j, 1] - cc)
+        while j + 1 < n_points and along <= remaining + 2.0:
+            if not segment_is_free(state, pw, cr, cc, path_rc[j + 1, 0], path_rc[j + 1, 1]):
+                break
+            along += math.hypot(path_rc[j + 1, 0] - path_rc[j, 0], path_rc[j + 1, 1] - path_rc[j, 1])
+            j += 1
+        tr = path_rc[j, 0]
+        tc = path_rc[j, 1]
+        seg = math.hypot(tr - cr, tc - cc)
+        if seg <= remaining:
+            cr = tr
+            cc = tc
+            remaining -= seg
+            walked += seg
+            idx = j
+        else:
+            f = remaining / seg
+            cr = cr + f * (tr - cr)
+            cc = cc + f * (tc - cc)
+            walked += remaining
+            remaining = 0.0
+        walked_rc[n_walked, 0] = cr
+        walked_rc[n_walked, 1] = cc
+        n_walked += 1
+    return n_walked, walked
+
+
+@nb.njit(cache=True, nogil=True)
+def walk_all(labels, dist, state, pw, start_rc, goal_rc, goal_flat, budget, longest, walked_rc,
+             offsets, moved):
+    """Move every robot at most ``budget`` cells along its shortest free path.
+
+    ``start_rc``/``goal_rc``: (N, 2) positions in cell coordinates; ``goal_flat``: the
+    flat padded cell of each goal (which is in the robot's own cell), or -1 for a robot
+    that stays. ``longest``: the most cells a path can have (the largest cell's size).
+    Robot i's walked polyline goes into ``walked_rc[offsets[i]:offsets[i + 1]]``, whose
+    room per robot is ``ceil(budget) + 4`` points: every segment but the first and the
+    last is at least one cell long. ``moved`` receives the lengths walked, in cells.
+    """
+    n = start_rc.shape[0]
+    room = int(math.ceil(budget)) + 4
+    trace = np.empty(longest, dtype=np.int64)
+    pts = np.empty((longest + 2, 2))
+    used = 0
+    for i in range(n):
+        offsets[i] = used
+        if goal_flat[i] < 0:
+            walked_rc[used, 0] = start_rc[i, 0]
+            walked_rc[used, 1] = start_rc[i, 1]
+            used += 1
+            moved[i] = 0.0
+            continue
+        k = trace_to_site(labels, dist, pw, goal_flat[i], trace)
+        pts[0, 0] = start_rc[i, 0]
+        pts[0, 1] = start_rc[i, 1]
+        for j in range(k):
+            cell = trace[k - 1 - j]
+            pts[j + 1, 0] = cell // pw - 1
+            pts[j + 1, 1] = cell % pw - 1
+        pts[k + 1, 0] = goal_rc[i, 0]
+        pts[k + 1, 1] = goal_rc[i, 1]
+        m, length = advance(state, pw, pts, k + 2, budget, walked_rc[used:used + room])
+        used += m
+        moved[i] = length
+    offsets[n] = used
+    return used

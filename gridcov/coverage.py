@@ -1,0 +1,489 @@
+"""The coverage controller: Lloyd's algorithm on geodesic Voronoi cells, with robot motion.
+
+Each step: partition the map by the robots' positions, give every robot a goal (the
+density-weighted centroid of its cell, kept in free space), and move the robots toward
+their goals, either jumping there (discrete Lloyd) or at most ``max_speed * dt`` along
+the shortest free path. Repeated, the team settles in a centroidal Voronoi partition,
+a local minimum of the locational cost H = sum_i integral over V_i of d(q, p_i)^2 phi(q) dq.
+
+When can H rise? With exact Voronoi cells and exact centroids on a convex map it never
+does: each half-step of Lloyd minimises H over one of its two arguments. On the grid
+the centroid half-step is still exact (for a fixed partition the mass centroid
+minimises sum phi |q - p|^2), but the partition half-step uses grid distances, which
+are not Euclidean: with Dijkstra cells, H depends only on which grid cell each robot is
+in, and on empty squares it has never been seen to rise (tests run 1248 steps); with
+fast marching, distances are taken from each robot's exact position, and once robots
+move less than a cell per step H can rise by about 0.1 %. On non-convex maps a centroid
+outside its own cell is projected back, and that projected goal no longer minimises
+the cell's cost: H can rise there. What always holds is that every robot ends every
+step in free space, and when it jumps, inside its own cell.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._kernels import motion, reduce
+from ._kernels.common import padded_state
+from ._parallel import map_chunks, row_chunks
+from ._validate import as_points, choice, positive_int, positive_number, readonly, seed_rng
+from .density import as_density
+from .errors import InputError, describe
+from .grid import GridMap
+from .partition import METHODS, Partition, geodesic_voronoi, prepare_sites
+
+CENTROID_LAWS = ("projected", "geodesic")
+START_MODES = ("random", "corner")
+FALLOFFS = ("exponential", "linear", "none")
+
+
+# -- the paper's detection-probability cost ------------------------------------------------
+@dataclass(frozen=True)
+class Sensing:
+    """A robot's detection performance: f(d) falls with distance and is 0 beyond ``radius``.
+
+    ``falloff="exponential"``: f = exp(-d / scale); ``"linear"``: f = 1 - d / radius;
+    ``"none"``: f = 1 within the radius. The team's detection value is
+    sum_i integral over V_i of f(d(q, p_i)) phi(q) dq, to be maximised.
+    """
+
+    radius: float
+    falloff: str = "exponential"
+    scale: float | None = None
+
+    def __post_init__(self):
+        positive_number(self.radius, "sensing radius")
+        choice(self.falloff, "sensing falloff", FALLOFFS)
+        if self.falloff == "exponential":
+            object.__setattr__(self, "scale", positive_number(
+                self.radius / 2 if self.scale is None else self.scale, "sensing scale"))
+
+    def detection(self, partition: Partition) -> float:
+        kind = {"exponential": 1, "linear": 2, "none": 3}[self.falloff]
+        return float(_cost_sum(partition, kind, self.scale or 1.0, self.radius).sum()
+                     * partition.grid.cell_area)
+
+    def covered_fraction(self, partition: Partition) -> float:
+        """Fraction of the density's mass within ``radius`` of its robot."""
+        covered = _cost_sum(partition, 3, 1.0, self.radius).sum()
+        total = float(partition.density.sum())
+        return float(covered / total) if total > 0 else 0.0
+
+
+def _cost_sum(partition: Partition, kind: int, scale: float, radius: float) -> np.ndarray:
+    h, w = partition.grid.shape
+    n = partition.n_sites
+
+    def chunk(start, stop):
+        sums = np.zeros(n)
+        reduce.accumulate_cost(partition._labels_flat, partition._dist_flat, partition.density,
+                               w + 2, start, stop, kind, scale, radius, sums)
+        return sums
+
+    return np.sum(map_chunks(chunk, row_chunks(h)), axis=0)
+
+
+# -- start positions -------------------------------------------------------------------------
+def start_positions(grid: GridMap, n: int, mode: str = "random", *, seed=0) -> np.ndarray:
+    """(n, 2) world positions to start a team from.
+
+    ``"random"``: n distinct free cells of the largest free component, drawn with
+    ``seed``, at their centres. ``"corner"``: the paper's start, a small grid packed in
+    the lower-left corner. On the paper's maps its formula is used as is: robot i
+    (1..n) at ``(0.01 * (i mod ceil(sqrt n)) * width, 0.01 * floor(i / sqrt n) * height)``
+    from the origin, shifted half a cell inside. Where those points are not all free and
+    in distinct cells (real maps), robots take the lattice points of the same spacing
+    (1 % of the larger side, at least one cell) nearest, along free paths, to the free
+    cell closest to the map's lower-left corner.
+    """
+    if not isinstance(grid, GridMap):
+        raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+    n = positive_int(n, "robots")
+    mode = choice(mode, "start", START_MODES)
+    labels, count = grid.components()
+    if count == 0:
+        raise InputError("grid: the map has no free cell to start robots in")
+    sizes = np.bincount(labels[labels >= 0], minlength=count)
+    main = int(np.argmax(sizes))
+    if n > sizes[main]:
+        raise InputError(f"robots: expected at most {int(sizes[main])} (the free cells of the largest "
+                         f"component), got {n}")
+    rng = seed_rng(seed)
+    if mode == "random":
+        cells = np.argwhere(labels == main)
+        pick = np.sort(rng.choice(len(cells), n, replace=False))
+        return grid.cell_to_world(cells[pick])
+    return _corner_start(grid, n, labels == main)
+
+
+def _corner_start(grid: GridMap, n: int, component: np.ndarray) -> np.ndarray:
+    h, w = grid.shape
+    res = grid.resolution
+    width, height = w * res, h * res
+    i = np.arange(1, n + 1)
+    ox, oy = grid.origin
+    paper = np.column_stack([ox + 0.01 * np.mod(i, math.ceil(math.sqrt(n))) * width + res / 2,
+                             oy + 0.01 * np.floor(i / math.sqrt(n)) * height + res / 2])
+    cells = grid.world_to_cell(paper)
+    inside = grid.contains(cells)
+    if inside.all() and component[cells[:, 0], cells[:, 1]].all() and \
+            len(np.unique(cells, axis=0)) == n:
+        return paper
+    # a lattice of the same spacing, grown along free paths from the free cell nearest
+    # the lower-left corner
+    from .partition import nearest_free_cell
+
+    corner = np.array([ox, oy])
+    anchor = nearest_free_cell(GridMap(component, res, grid.origin), corner)
+    spacing = max(1, int(round(0.01 * max(width, height) / res)))
+    anchor_part = geodesic_voronoi(GridMap(component, res, grid.origin), grid.cell_to_world([anchor]))
+    rows, cols = np.nonzero(component)
+    on_lattice = ((rows - anchor[0]) % spacing == 0) & ((cols - anchor[1]) % spacing == 0)
+    rows, cols = rows[on_lattice], cols[on_lattice]
+    if len(rows) < n:
+        rows, cols = np.nonzero(component)
+    d = anchor_part.distance[rows, cols]
+    order = np.lexsort((cols, rows, d))[:n]
+    return grid.cell_to_world(np.column_stack([rows[order], cols[order]]))
+
+
+# -- one step --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Step:
+    """What one step of the controller did."""
+
+    index: int
+    positions: np.ndarray        # (N, 2) before the move
+    goals: np.ndarray            # (N, 2) each robot's goal
+    new_positions: np.ndarray    # (N, 2) after the move
+    moved: np.ndarray            # (N,) path length travelled, metres
+    paths: tuple                 # per robot, the (k, 2) polyline travelled (world metres)
+    partition: Partition         # the partition at ``positions``
+    cost: float                  # H at ``positions``
+
+
+@dataclass(frozen=True)
+class CoverageRun:
+    """A whole run. Index t of ``positions`` and ``cost`` is the state after t steps."""
+
+    grid: GridMap
+    positions: np.ndarray          # (T + 1, N, 2) world metres
+    cost: np.ndarray               # (T + 1,) locational cost H
+    goals: np.ndarray              # (T, N, 2)
+    moved: np.ndarray              # (T, N) metres travelled per step
+    paths: tuple                   # (T,) tuples of (k, 2) polylines, one per robot
+    partition: Partition           # at the final positions
+    converged: bool
+    converged_step: int | None     # first step t from which no robot moved more than tol
+    best_step: int                 # step with the lowest H
+    dt: float
+    detection: np.ndarray | None = None         # (T + 1,) with a Sensing model
+    covered_fraction: np.ndarray | None = None  # (T + 1,) with a Sensing model
+    settings: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return len(self.positions) - 1
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(len(self.positions)) * self.dt
+
+    @property
+    def final_positions(self) -> np.ndarray:
+        return self.positions[-1]
+
+    @property
+    def best_positions(self) -> np.ndarray:
+        return self.positions[self.best_step]
+
+    @property
+    def best_cost(self) -> float:
+        return float(self.cost[self.best_step])
+
+
+class Coverage:
+    """The controller as an object, for users who drive the robots themselves.
+
+    >>> import gridcov
+    >>> grid = gridcov.synthetic.empty_square(4.0, resolution=0.1)
+    >>> team = gridcov.Coverage(grid, [[0.5, 0.5], [0.7, 0.5]], max_speed=1.0)
+    >>> step = team.step()          # partition, goals, one move
+    >>> team.positions.shape
+    (2, 2)
+    """
+
+    def __init__(self, grid: GridMap, start, *, density=None, method: str = "dijkstra",
+                 centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
+                 tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
+                 order: int = 2):
+        if not isinstance(grid, GridMap):
+            raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+        self.grid = grid
+        self.method = choice(method, "method", METHODS)
+        self.centroid = choice(centroid, "centroid", CENTROID_LAWS)
+        self.max_speed = None if max_speed is None else positive_number(max_speed, "max_speed")
+        self.dt = positive_number(dt, "dt")
+        self.tol = positive_number(tol, "tol", allow_zero=True)
+        self.patience = positive_int(patience, "patience")
+        if sensing is not None and not isinstance(sensing, Sensing):
+            raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
+        self.sensing = sensing
+        self.order = order
+        self.density = as_density(grid, density)
+        positions, _, _ = prepare_sites(grid, start, name="start")
+        if len(positions) > grid.free_count:
+            raise InputError(f"start: {len(positions)} robots do not fit in {grid.free_count} free cells")
+        self._positions = positions
+        self._state = padded_state(grid.free)
+        self._partition: Partition | None = None
+        self.index = 0
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(N, 2) current positions, world metres (a copy)."""
+        return self._positions.copy()
+
+    @property
+    def partition(self) -> Partition:
+        """The partition at the current positions."""
+        if self._partition is None:
+            self._partition = geodesic_voronoi(self.grid, self._positions, method=self.method,
+                                               density=self.density, order=self.order,
+                                               first_waypoints=self.centroid == "geodesic")
+        return self._partition
+
+    def goals(self, partition: Partition | None = None) -> np.ndarray:
+        """(N, 2) goals at the current positions: centroids kept in each robot's own cell."""
+        part = self.partition if partition is None else partition
+        if self.centroid == "projected":
+            raw = part.centroids
+        else:
+            raw = self._positions + _gradient_step(part)
+        return project_to_cells(part, raw, self._positions)
+
+    def step(self) -> Step:
+        """Partition, goals, one move. Returns what happened."""
+        part = self.partition
+        goals = self.goals(part)
+        new, moved, paths = move(part, self._positions, goals, self._budget(), self._state)
+        result = Step(index=self.index, positions=readonly(self._positions.copy()), goals=readonly(goals),
+                      new_positions=readonly(new.copy()), moved=readonly(moved), paths=paths,
+                      partition=part, cost=part.cost)
+        self._positions = new
+        self._partition = None
+        self.index += 1
+        return result
+
+    def _budget(self) -> float | None:
+        return None if self.max_speed is None else self.max_speed * self.dt
+
+    def run(self, iterations: int) -> CoverageRun:
+        """Step until converged (no robot moved more than ``tol`` for ``patience`` steps
+        in a row) or ``iterations`` steps were taken."""
+        iterations = positive_int(iterations, "iterations", allow_zero=True)
+        t_start = time.perf_counter()
+        positions = [self._positions.copy()]
+        costs, goals, moved, paths, detection, covered = [], [], [], [], [], []
+        still = 0
+        converged_step = None
+        step_times = []
+        for _ in range(iterations):
+            t0 = time.perf_counter()
+            step = self.step()
+            step_times.append(time.perf_counter() - t0)
+            costs.append(step.cost)
+            self._record_sensing(step.partition, detection, covered)
+            goals.append(step.goals)
+            moved.append(step.moved)
+            paths.append(step.paths)
+            positions.append(step.new_positions)
+            still = still + 1 if step.moved.max(initial=0.0) <= self.tol else 0
+            if still >= self.patience:
+                converged_step = self.index - still
+                break
+        final = self.partition
+        costs.append(final.cost)
+        self._record_sensing(final, detection, covered)
+        cost = np.array(costs)
+        n = len(self._positions)
+        return CoverageRun(
+            grid=self.grid,
+            positions=readonly(np.array(positions)),
+            cost=readonly(cost),
+            goals=readonly(np.array(goals).reshape(-1, n, 2)),
+            moved=readonly(np.array(moved).reshape(-1, n)),
+            paths=tuple(paths),
+            partition=final,
+            converged=converged_step is not None,
+            converged_step=converged_step,
+            best_step=int(np.argmin(cost)),
+            dt=self.dt,
+            detection=None if self.sensing is None else readonly(np.array(detection)),
+            covered_fraction=None if self.sensing is None else readonly(np.array(covered)),
+            settings=self.settings(),
+            timings={"total_s": time.perf_counter() - t_start,
+                     "step_median_s": float(np.median(step_times)) if step_times else 0.0},
+        )
+
+    def _record_sensing(self, part, detection, covered):
+        if self.sensing is not None:
+            detection.append(self.sensing.detection(part))
+            covered.append(self.sensing.covered_fraction(part))
+
+    def settings(self) -> dict:
+        return {"method": self.method, "centroid": self.centroid, "max_speed": self.max_speed,
+                "dt": self.dt, "tol": self.tol, "patience": self.patience, "order": self.order,
+                "robots": len(self._positions),
+                "sensing": None if self.sensing is None else {
+                    "radius": self.sensing.radius, "falloff": self.sensing.falloff,
+                    "scale": self.sensing.scale}}
+
+
+def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = "dijkstra",
+          centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
+          tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
+          robots: int | None = None, seed=0, order: int = 2) -> CoverageRun:
+    """Run Lloyd's algorithm with robot motion from ``start`` until the team settles.
+
+    Parameters
+    ----------
+    grid : GridMap
+    start : (N, 2) array_like or str
+        Start positions in world metres, or a start mode (``"random"``, ``"corner"``,
+        ``"farthest"``, ``"kmeans++"``) with ``robots`` and ``seed``.
+    density : array_like or callable, optional
+        Information density phi (uniform by default).
+    iterations : int
+        The most steps to take.
+    method : {"dijkstra", "fmm"}
+        How cells and distances are computed.
+    centroid : {"projected", "geodesic"}
+        ``"projected"``: the mass centroid, moved to the nearest cell of the robot's own
+        cell when it lies elsewhere. ``"geodesic"``: a step along the density- and
+        distance-weighted sum of the first-step directions of the shortest paths to the
+        robot's cells (the gradient of the geodesic cost), projected the same way.
+    max_speed : float, optional
+        Metres per second; each step a robot moves at most ``max_speed * dt`` along the
+        shortest free path to its goal. None jumps to the goal (discrete Lloyd).
+    dt : float
+        Seconds per step.
+    tol, patience : float, int
+        Converged when no robot moved more than ``tol`` metres for ``patience`` steps.
+    sensing : Sensing, optional
+        Also report the paper's detection value and the covered fraction per step.
+
+    Returns
+    -------
+    CoverageRun
+    """
+    if isinstance(start, str):
+        if robots is None:
+            raise InputError(f"robots: a start mode ({start!r}) needs the number of robots")
+        start = start_positions(grid, robots, start, seed=seed)
+    elif robots is not None and len(as_points(start, "start")) != robots:
+        raise InputError(f"robots: expected {robots} start positions, got {len(as_points(start, 'start'))}")
+    team = Coverage(grid, start, density=density, method=method, centroid=centroid,
+                    max_speed=max_speed, dt=dt, tol=tol, patience=patience, sensing=sensing,
+                    order=order)
+    return team.run(iterations)
+
+
+# -- goals and motion --------------------------------------------------------------------------
+def _gradient_step(part: Partition) -> np.ndarray:
+    """(N, 2) per robot: sum of phi d u over its cell divided by its mass (metres)."""
+    h, w = part.grid.shape
+    n = part.n_sites
+
+    site_rc = np.column_stack([(h - 0.5) - (part.sites[:, 1] - part.grid.origin[1]) / part.grid.resolution,
+                               (part.sites[:, 0] - part.grid.origin[0]) / part.grid.resolution - 0.5])
+
+    def chunk(start, stop):
+        sums = np.zeros((n, 2))
+        reduce.accumulate_gradient(part._labels_flat, part._dist_flat, part.density,
+                                   part._first_waypoint, site_rc, w + 2, start, stop, sums)
+        return sums
+
+    sums = np.sum(map_chunks(chunk, row_chunks(h)), axis=0)
+    mass = part._moments[0][:, reduce.MASS]
+    out = np.zeros((n, 2))
+    has = mass > 0
+    out[has] = sums[has] / mass[has, None]
+    return out
+
+
+def project_to_cells(part: Partition, raw_goals: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Keep each goal that lies in a cell of its own robot's cell where it is; move any
+    other to the centre of the nearest cell of that robot's cell (Euclidean, ties to the
+    first in raster order). A robot whose cell has no mass keeps its position."""
+    grid = part.grid
+    h, w = grid.shape
+    goals = np.array(raw_goals, dtype=np.float64)
+    keep = ~((part.mass > 0) & np.isfinite(goals).all(axis=1))
+    goals[keep] = positions[keep]
+    cells = grid.world_to_cell(goals)
+    inside = grid.contains(cells)
+    own = np.zeros(len(goals), dtype=bool)
+    own[inside] = part.labels[cells[inside, 0], cells[inside, 1]] == np.flatnonzero(inside)
+    bbox = part.bounding_boxes
+    res = grid.resolution
+    for i in np.flatnonzero(~own & ~keep):
+        pr = (h - 0.5) - (goals[i, 1] - grid.origin[1]) / res
+        pc = (goals[i, 0] - grid.origin[0]) / res - 0.5
+        flat = motion.nearest_cell_of_label(part._labels_flat, w + 2, i, bbox[i, 0], bbox[i, 1],
+                                            bbox[i, 2], bbox[i, 3], pr, pc)
+        goals[i] = grid.cell_to_world([[flat // (w + 2) - 1, flat % (w + 2) - 1]])[0]
+    return goals
+
+
+def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: float | None,
+         state: np.ndarray):
+    """Move each robot toward its goal: jump (``budget_m`` None) or walk at most
+    ``budget_m`` along the shortest free path. Returns (new positions, metres moved,
+    polylines travelled). A robot that reaches its goal ends exactly on it."""
+    grid = part.grid
+    h, w = grid.shape
+    pw = w + 2
+    res = grid.resolution
+    ox, oy = grid.origin
+    n = len(positions)
+    stays = np.all(goals == positions, axis=1)
+    if budget_m is None:
+        new = goals.copy()
+        moved = np.hypot(*(goals - positions).T)
+        paths = tuple(readonly(positions[i:i + 1].copy()) if stays[i] else
+                      readonly(np.stack([positions[i], goals[i]])) for i in range(n))
+        return new, moved, paths
+
+    def to_rc(xy):
+        return np.column_stack([(h - 0.5) - (xy[:, 1] - oy) / res, (xy[:, 0] - ox) / res - 0.5])
+
+    cells = grid.world_to_cell(goals)
+    goal_flat = np.where(stays, -1, (cells[:, 0] + 1) * pw + cells[:, 1] + 1)
+    assert (part.labels[cells[~stays, 0], cells[~stays, 1]] == np.flatnonzero(~stays)).all(), \
+        "goals must lie in their robot's cell (project_to_cells)"
+    budget = budget_m / res
+    walked = np.empty((n * (int(math.ceil(budget)) + 4), 2))
+    offsets = np.empty(n + 1, dtype=np.int64)
+    moved = np.empty(n)
+    longest = int(part._moments[0][:, reduce.COUNT].max(initial=0)) + 2
+    used = motion.walk_all(part._labels_flat, part._dist_flat, state, pw, to_rc(positions),
+                           to_rc(goals), goal_flat, budget, longest, walked, offsets, moved)
+    walked = walked[:used]
+    xy = np.column_stack([ox + (walked[:, 1] + 0.5) * res, oy + (h - 0.5 - walked[:, 0]) * res])
+    paths = tuple(readonly(xy[offsets[i]:offsets[i + 1]]) for i in range(n))
+    new = np.array([p[-1] for p in paths])
+    reached = ~stays & (moved >= np.hypot(*(to_rc(goals) - to_rc(positions)).T) - 1e-12) & \
+        np.isclose(np.hypot(*(new - goals).T), 0.0, atol=1e-9 * max(1.0, res))
+    new[reached] = goals[reached]   # no round-off from the cell-coordinate trip
+    new[stays] = positions[stays]
+    return new, moved * res, paths
+
+
+__all__ = ["Coverage", "CoverageRun", "Step", "Sensing", "lloyd", "start_positions",
+           "project_to_cells", "move", "CENTROID_LAWS", "START_MODES"]

@@ -7,12 +7,13 @@ from .grid import GridMap
 from .maps import load_map, save_map
 from .partition import Partition, geodesic_voronoi
 from .coverage import Coverage, CoverageRun, Sensing, lloyd, start_positions
+from .deployment import Assignment, Deployment, assign_goals, deploy
 
 __version__ = "0.1.0"
 
 __all__ = [
     "GridMap", "load_map", "save_map", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing",
-    "start_positions", "density", "synthetic", "config",
+    "start_positions", "deploy", "Deployment", "assign_goals", "Assignment", "density", "synthetic", "config",
     "GridcovError", "InputError", "MapFormatError", "MapFileError", "SiteError",
     "DensityError", "CellLimitError", "OutputExistsError", "GridcovWarning", "__version__",
 ]

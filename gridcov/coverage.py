@@ -37,7 +37,7 @@ from .grid import GridMap
 from .partition import METHODS, Partition, geodesic_voronoi, prepare_sites
 
 CENTROID_LAWS = ("projected", "geodesic")
-START_MODES = ("random", "corner")
+START_MODES = ("random", "corner", "farthest", "kmeans++")
 FALLOFFS = ("exponential", "linear", "none")
 
 
@@ -88,8 +88,8 @@ def _cost_sum(partition: Partition, kind: int, scale: float, radius: float) -> n
 
 
 # -- start positions -------------------------------------------------------------------------
-def start_positions(grid: GridMap, n: int, mode: str = "random", *, seed=0) -> np.ndarray:
-    """(n, 2) world positions to start a team from.
+def start_positions(grid: GridMap, n: int, mode: str = "random", *, seed=0, density=None) -> np.ndarray:
+    """(n, 2) world positions to start a team from, on the largest free component.
 
     ``"random"``: n distinct free cells of the largest free component, drawn with
     ``seed``, at their centres. ``"corner"``: the paper's start, a small grid packed in
@@ -117,7 +117,11 @@ def start_positions(grid: GridMap, n: int, mode: str = "random", *, seed=0) -> n
         cells = np.argwhere(labels == main)
         pick = np.sort(rng.choice(len(cells), n, replace=False))
         return grid.cell_to_world(cells[pick])
-    return _corner_start(grid, n, labels == main)
+    if mode == "corner":
+        return _corner_start(grid, n, labels == main)
+    from .deployment import seeded_start
+
+    return seeded_start(grid, n, mode, rng=rng, component=labels == main, density=density)
 
 
 def _corner_start(grid: GridMap, n: int, component: np.ndarray) -> np.ndarray:
@@ -356,7 +360,8 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     grid : GridMap
     start : (N, 2) array_like or str
         Start positions in world metres, or a start mode (``"random"``, ``"corner"``,
-        ``"farthest"``, ``"kmeans++"``) with ``robots`` and ``seed``.
+        ``"farthest"``, ``"kmeans++"``; see :func:`start_positions`) with ``robots`` and
+        ``seed``.
     density : array_like or callable, optional
         Information density phi (uniform by default).
     iterations : int
@@ -385,7 +390,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     if isinstance(start, str):
         if robots is None:
             raise InputError(f"robots: a start mode ({start!r}) needs the number of robots")
-        start = start_positions(grid, robots, start, seed=seed)
+        start = start_positions(grid, robots, start, seed=seed, density=density)
     elif robots is not None and len(as_points(start, "start")) != robots:
         raise InputError(f"robots: expected {robots} start positions, got {len(as_points(start, 'start'))}")
     team = Coverage(grid, start, density=density, method=method, centroid=centroid,

@@ -197,3 +197,35 @@ def polygon_second_moment(poly, p):
         area = (b[0] * c[1] - b[1] * c[0]) / 2
         total += area / 6 * (b @ b + c @ c + b @ c)
     return total
+
+
+def polyline_is_free(grid, path):
+    """Independent check with exact geometry: no segment enters the open square of an
+    obstacle cell, none passes through a grid corner between two diagonal obstacles,
+    and none leaves the map. (A point on a free cell's edge is in that free cell.)"""
+    xmin, xmax, ymin, ymax = grid.extent
+    if not ((path[:, 0] >= xmin) & (path[:, 0] < xmax) & (path[:, 1] >= ymin) & (path[:, 1] < ymax)).all():
+        return False
+    res = grid.resolution
+    h, w = grid.shape
+
+    def blocked(r, c):
+        return not (0 <= r < h and 0 <= c < w and grid.free[r, c])
+
+    for a, b in zip(path[:-1], path[1:]):
+        lo = grid.world_to_cell([np.minimum(a, b)])[0]
+        hi = grid.world_to_cell([np.maximum(a, b)])[0]
+        for r in range(max(0, hi[0] - 1), min(h, lo[0] + 2)):
+            for c in range(max(0, lo[1] - 1), min(w, hi[1] + 2)):
+                (x, y), = grid.cell_to_world([[r, c]])
+                box = (x - res / 2, x + res / 2, y - res / 2, y + res / 2)
+                if not grid.free[r, c] and segment_crosses_box(a, b, box):
+                    return False
+                # the corner at this cell's lower-left: does the segment pass through it?
+                corner = np.array([box[0], box[2]])
+                t = np.clip(np.dot(corner - a, b - a) / max(np.dot(b - a, b - a), 1e-300), 0, 1)
+                if 0 < t < 1 and np.hypot(*(a + t * (b - a) - corner)) < 1e-9 * res:
+                    # cells around the corner: (r, c-1) (r, c) above; (r+1, c-1) (r+1, c) below
+                    if (blocked(r, c - 1) and blocked(r + 1, c)) or (blocked(r, c) and blocked(r + 1, c - 1)):
+                        return False
+    return True

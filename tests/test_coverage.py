@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import gridcov
 from gridcov import Coverage, GridMap, InputError, SiteError, lloyd, synthetic
 
-from naive import polygon_area_centroid, polygon_second_moment, segment_crosses_box, voronoi_cells_in_box
+from naive import polygon_area_centroid, polygon_second_moment, polyline_is_free, voronoi_cells_in_box
 
 
 @pytest.fixture(scope="module")
@@ -167,40 +167,8 @@ def test_motion_never_enters_an_obstacle(seed, n, speed):
         step = team.step()
         assert (step.moved <= speed + 1e-9).all()
         for path in step.paths:
-            assert _polyline_is_free(grid, path)
+            assert polyline_is_free(grid, path)
         assert grid.is_free(step.new_positions).all()
-
-
-def _polyline_is_free(grid, path):
-    """Independent check with exact geometry: no segment enters the open square of an
-    obstacle cell, none passes through a grid corner between two diagonal obstacles,
-    and none leaves the map. (A point on a free cell's edge is in that free cell.)"""
-    xmin, xmax, ymin, ymax = grid.extent
-    if not ((path[:, 0] >= xmin) & (path[:, 0] < xmax) & (path[:, 1] >= ymin) & (path[:, 1] < ymax)).all():
-        return False
-    res = grid.resolution
-    h, w = grid.shape
-
-    def blocked(r, c):
-        return not (0 <= r < h and 0 <= c < w and grid.free[r, c])
-
-    for a, b in zip(path[:-1], path[1:]):
-        lo = grid.world_to_cell([np.minimum(a, b)])[0]
-        hi = grid.world_to_cell([np.maximum(a, b)])[0]
-        for r in range(max(0, hi[0] - 1), min(h, lo[0] + 2)):
-            for c in range(max(0, lo[1] - 1), min(w, hi[1] + 2)):
-                (x, y), = grid.cell_to_world([[r, c]])
-                box = (x - res / 2, x + res / 2, y - res / 2, y + res / 2)
-                if not grid.free[r, c] and segment_crosses_box(a, b, box):
-                    return False
-                # the corner at this cell's lower-left: does the segment pass through it?
-                corner = np.array([box[0], box[2]])
-                t = np.clip(np.dot(corner - a, b - a) / max(np.dot(b - a, b - a), 1e-300), 0, 1)
-                if 0 < t < 1 and np.hypot(*(a + t * (b - a) - corner)) < 1e-9 * res:
-                    # cells around the corner: (r, c-1) (r, c) above; (r+1, c-1) (r+1, c) below
-                    if (blocked(r, c - 1) and blocked(r + 1, c)) or (blocked(r, c) and blocked(r + 1, c - 1)):
-                        return False
-    return True
 
 
 def test_jump_goals_stay_in_own_cell():
@@ -334,7 +302,7 @@ def test_polyline_oracle_catches_collisions():
     free = np.ones((4, 4), bool)
     free[1, 1] = free[2, 2] = False          # two diagonal obstacles meeting at (2, 2) m
     grid = GridMap(free, resolution=1.0)
-    assert not _polyline_is_free(grid, np.array([[1.5, 1.5], [2.5, 2.5]]))   # through their corner
-    assert not _polyline_is_free(grid, np.array([[0.5, 2.5], [3.5, 2.5]]))   # through cell (1, 1)
-    assert not _polyline_is_free(grid, np.array([[0.5, 0.5], [-0.5, 0.5]]))  # off the map
-    assert _polyline_is_free(grid, np.array([[0.5, 3.5], [3.5, 3.5], [3.5, 0.5]]))
+    assert not polyline_is_free(grid, np.array([[1.5, 1.5], [2.5, 2.5]]))   # through their corner
+    assert not polyline_is_free(grid, np.array([[0.5, 2.5], [3.5, 2.5]]))   # through cell (1, 1)
+    assert not polyline_is_free(grid, np.array([[0.5, 0.5], [-0.5, 0.5]]))  # off the map
+    assert polyline_is_free(grid, np.array([[0.5, 3.5], [3.5, 3.5], [3.5, 0.5]]))

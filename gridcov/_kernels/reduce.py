@@ -111,3 +111,133 @@ def boundary_pairs(labels, pw, h, w, row_start, row_stop, n_sites, codes):
                     codes[n] = min(a, b) * n_sites + max(a, b)
                     n += 1
     return n
+
+
+@nb.njit(cache=True, nogil=True)
+def second_distance(labels, dist, pw, resolution, seeds, seed_keys, out, buckets, blen):
+    """Distance from each cell to the nearest site other than its own, in metres.
+
+    The shortest path from another site to a cell q of site i enters i's cell for the
+    last time from a cell b outside it, where that site's distance is at most b's own;
+    so it is a Dijkstra inside each cell, started from the cells around it at their own
+    distances. ``seeds``/``seed_keys``: the cells just inside a cell boundary with the
+    candidate value through their best outside neighbour, sorted by value. Buckets are
+    one cell of distance wide (no cell can improve another of its own bucket).
+    ``buckets`` (4, cap) must hold a whole band of the front; ``out`` starts at inf.
+    """
+    sqrt2 = np.sqrt(2.0)
+    n_seeds = seeds.shape[0]
+    nxt = 0
+    cur = 0
+    if n_seeds:
+        cur = int(seed_keys[0] / resolution)
+    empty_run = 0
+    while True:
+        b = cur & 3
+        while nxt < n_seeds and int(seed_keys[nxt] / resolution) <= cur:
+            s = seeds[nxt]
+            if seed_keys[nxt] < out[s]:
+                out[s] = seed_keys[nxt]
+                buckets[b, blen[b]] = s
+                blen[b] += 1
+            nxt += 1
+        if blen[b] == 0:
+            empty_run += 1
+            if empty_run > 3:
+                if nxt >= n_seeds:
+                    break
+                cur = int(seed_keys[nxt] / resolution)
+                empty_run = 0
+                continue
+            cur += 1
+            continue
+        empty_run = 0
+        i = 0
+        while i < blen[b]:
+            v = buckets[b, i]
+            i += 1
+            lab = labels[v]
+            dv = out[v]
+            for d in range(8):
+                if d == 0:
+                    u = v - pw
+                elif d == 1:
+                    u = v + 1
+                elif d == 2:
+                    u = v + pw
+                elif d == 3:
+                    u = v - 1
+                elif d == 4:
+                    u = v - pw + 1
+                elif d == 5:
+                    u = v + pw + 1
+                elif d == 6:
+                    u = v + pw - 1
+                else:
+                    u = v - pw - 1
+                if labels[u] != lab:
+                    continue
+                if d >= 4:
+                    side_a = v - pw if (d == 4 or d == 7) else v + pw
+                    side_b = v + 1 if (d == 4 or d == 5) else v - 1
+                    if labels[side_a] < 0 or labels[side_b] < 0:
+                        continue
+                    nd = dv + sqrt2 * resolution
+                else:
+                    nd = dv + resolution
+                if nd < out[u]:
+                    out[u] = nd
+                    nb_ = int(nd / resolution) & 3
+                    buckets[nb_, blen[nb_]] = u
+                    blen[nb_] += 1
+        blen[b] = 0
+        cur += 1
+    return 0
+
+
+@nb.njit(cache=True, nogil=True)
+def boundary_candidates(labels, dist, pw, resolution, out_cells, out_keys):
+    """For each cell with a neighbour of another site (a legal step away), the value
+    through its best such neighbour: that neighbour's own distance plus the step."""
+    sqrt2 = np.sqrt(2.0)
+    n = 0
+    for v in range(labels.shape[0]):
+        lab = labels[v]
+        if lab < 0:
+            continue
+        best = np.inf
+        for d in range(8):
+            if d == 0:
+                u = v - pw
+            elif d == 1:
+                u = v + 1
+            elif d == 2:
+                u = v + pw
+            elif d == 3:
+                u = v - 1
+            elif d == 4:
+                u = v - pw + 1
+            elif d == 5:
+                u = v + pw + 1
+            elif d == 6:
+                u = v + pw - 1
+            else:
+                u = v - pw - 1
+            lu = labels[u]
+            if lu < 0 or lu == lab:
+                continue
+            if d >= 4:
+                side_a = v - pw if (d == 4 or d == 7) else v + pw
+                side_b = v + 1 if (d == 4 or d == 5) else v - 1
+                if labels[side_a] < 0 or labels[side_b] < 0:
+                    continue
+                cand = dist[u] + sqrt2 * resolution
+            else:
+                cand = dist[u] + resolution
+            if cand < best:
+                best = cand
+        if best < np.inf:
+            out_cells[n] = v
+            out_keys[n] = best
+            n += 1
+    return n

@@ -1,0 +1,428 @@
+"""Better than a local optimum: seeding, relocation, multi-start, and sending robots to goals.
+
+Lloyd's algorithm stops at a local optimum of the coverage cost, and on maps with rooms
+and bottlenecks it can stop badly: robots that start in one wing seep slowly through a
+door and the other wing stays under-covered. ``deploy`` searches further:
+
+1. **Starts**: geodesic k-means++ seeding (each new site drawn with probability
+   proportional to phi(q) d(q)^2, d the geodesic distance to the sites placed so far)
+   from several seeds, plus the robots' own positions when given.
+2. **Lloyd** (discrete, jump to the goal) from each start until it settles.
+3. **Relocation**: take the robot whose removal costs least and the cell that costs most;
+   split that cell in two with a two-site Lloyd inside it, put the robot on one half and
+   the cell's owner on the other, run Lloyd again, and keep the result only if the cost
+   fell. Try the next pairs until none helps or the budget is spent.
+4. Keep the best configuration over all starts.
+
+Everything is deterministic for a given seed (the budget counts partitions, not
+seconds). A grid Lloyd run ends when it settles or comes back to a state it has seen
+(it can cycle between neighbouring cells); it returns the best state it passed. ``assign_goals`` then sends each robot to a goal: the assignment that
+minimises the total geodesic travel (or, as an option, the longest single trip),
+with the paths.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._kernels import common, motion
+from ._validate import choice, positive_int, readonly, seed_rng
+from .coverage import Coverage, start_positions
+from .density import as_density
+from .errors import InputError, describe
+from .grid import GridMap
+from .partition import METHODS, Partition, geodesic_voronoi, prepare_sites
+
+SEEDING_MODES = ("farthest", "kmeans++")
+OBJECTIVES = ("total", "longest")
+
+
+# -- seeding -------------------------------------------------------------------------------
+def seeded_start(grid: GridMap, n: int, mode: str, *, rng, component: np.ndarray,
+                 density=None) -> np.ndarray:
+    """Geodesic farthest-point or k-means++ seeding on one free component.
+
+    ``"kmeans++"``: the first site is drawn with probability proportional to phi, each
+    next one proportional to phi(q) d(q)^2 (``rng``). ``"farthest"``: the first site is the
+    cell nearest the density's centroid, each next one the cell maximising
+    phi(q) d(q)^2 (ties to the first in raster order); ``rng`` is not used.
+    """
+    mode = choice(mode, "start", SEEDING_MODES)
+    sub = GridMap(component, grid.resolution, grid.origin)
+    phi = np.where(component, as_density(grid, density), 0.0)
+    if not phi.any():
+        phi = component.astype(np.float64)
+    cells = np.argwhere(component)
+    weights = phi[cells[:, 0], cells[:, 1]]
+    if mode == "kmeans++":
+        first = cells[rng.choice(len(cells), p=weights / weights.sum())]
+    else:
+        from .partition import nearest_free_cell
+
+        xx, yy = np.meshgrid(*grid.cell_centres())
+        centre = np.array([(phi * xx).sum(), (phi * yy).sum()]) / phi.sum()
+        first = nearest_free_cell(sub, centre)
+    chosen = [first]
+    for _ in range(1, n):
+        part = geodesic_voronoi(sub, grid.cell_to_world(np.array(chosen)))
+        d = part.distance[cells[:, 0], cells[:, 1]]
+        score = weights * d * d
+        if mode == "kmeans++":
+            total = score.sum()
+            if total <= 0:  # every cell holds a site already
+                raise InputError(f"robots: {n} robots do not fit on the {len(cells)} cells with mass")
+            chosen.append(cells[rng.choice(len(cells), p=score / total)])
+        else:
+            chosen.append(cells[int(np.argmax(score))])
+    return grid.cell_to_world(np.array(chosen))
+
+
+# -- results -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Deployment:
+    """The best configuration ``deploy`` found, and how."""
+
+    positions: np.ndarray        # (N, 2) world metres
+    cost: float                  # locational cost H at ``positions``
+    partition: Partition
+    start: str                   # which start led to it ("given", "kmeans++ seed 3", ...)
+    history: tuple               # one dict per stage: start, stage, steps, cost, accepted
+    steps_used: int              # Lloyd steps spent, in all
+    relocations: int             # relocations accepted on the way to the best
+    seconds: float
+    settings: dict = field(default_factory=dict)
+
+
+def deploy(grid: GridMap, robots, *, density=None, method: str = "dijkstra", starts: int = 4,
+           budget_steps: int = 4000, relocation_rounds: int = 20, candidates: int = 3,
+           seed=0, lloyd_iterations: int = 500) -> Deployment:
+    """A near-optimal deployment of ``robots`` on ``grid``.
+
+    Parameters
+    ----------
+    grid : GridMap
+    robots : int or (N, 2) array_like
+        A team size, or the robots' current positions (then also a start).
+    density : array_like or callable, optional
+    method : {"dijkstra", "fmm"}
+        Cells and distances, as in :func:`gridcov.lloyd`.
+    starts : int
+        k-means++ starts (seeds ``seed``, ``seed + 1``, ...), besides the given positions.
+    budget_steps : int
+        The most Lloyd steps to spend in all (every partition computed counts one).
+    relocation_rounds : int
+        The most accepted relocations per start.
+    candidates : int
+        How many cheapest robots and costliest cells a relocation round tries.
+    seed : int
+    lloyd_iterations : int
+        The most steps of one Lloyd run.
+
+    Returns
+    -------
+    Deployment
+    """
+    t0 = time.perf_counter()
+    if not isinstance(grid, GridMap):
+        raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+    method = choice(method, "method", METHODS)
+    starts = positive_int(starts, "starts", allow_zero=True)
+    budget = positive_int(budget_steps, "budget_steps")
+    rounds = positive_int(relocation_rounds, "relocation_rounds", allow_zero=True)
+    candidates = positive_int(candidates, "candidates")
+    lloyd_iterations = positive_int(lloyd_iterations, "lloyd_iterations")
+    phi = as_density(grid, density)
+    rng = seed_rng(seed)
+    base_seed = int(rng.integers(0, 2 ** 31)) if isinstance(seed, np.random.Generator) else int(seed or 0)
+    initial = []
+    if isinstance(robots, (int, np.integer)) and not isinstance(robots, bool):
+        n = positive_int(int(robots), "robots")
+        if starts == 0:
+            raise InputError("starts: expected at least 1 when robots is a count, got 0")
+    else:
+        given, _, _ = prepare_sites(grid, robots, name="robots")
+        n = len(given)
+        initial.append(("given", given))
+    for k in range(starts):
+        initial.append((f"kmeans++ seed {base_seed + k}",
+                        start_positions(grid, n, "kmeans++", seed=base_seed + k, density=phi)))
+    search = _Search(grid, phi, method, budget, lloyd_iterations)
+    best = None
+    for name, start in initial:
+        if search.spent >= budget:
+            break
+        result = search.from_start(name, start, rounds, candidates)
+        if best is None or result[1] < best[1]:
+            best = result
+    positions, cost, part, name, accepted = best
+    return Deployment(positions=readonly(positions), cost=float(cost), partition=part, start=name,
+                      history=tuple(search.history), steps_used=search.spent, relocations=accepted,
+                      seconds=time.perf_counter() - t0,
+                      settings={"method": method, "starts": starts, "budget_steps": budget,
+                                "relocation_rounds": rounds, "candidates": candidates,
+                                "seed": base_seed, "robots": n})
+
+
+class _Search:
+    """Lloyd runs and relocations sharing one step budget."""
+
+    def __init__(self, grid, phi, method, budget, lloyd_iterations):
+        self.grid = grid
+        self.phi = phi
+        self.method = method
+        self.budget = budget
+        self.lloyd_iterations = lloyd_iterations
+        self.spent = 0
+        self.history = []
+
+    def lloyd(self, positions):
+        """Discrete Lloyd until it settles, returns to a state it has seen (a grid Lloyd
+        can cycle between cells), or the budget ends. Returns the best (positions, cost,
+        partition) it passed through."""
+        team = Coverage(self.grid, positions, density=self.phi, method=self.method)
+        seen = set()
+        best = None
+        for _ in range(self.lloyd_iterations + 1):
+            part = team.partition
+            self.spent += 1
+            if best is None or part.cost < best[1]:
+                best = (team.positions, part.cost, part)
+            key = part.site_cells.tobytes() if self.method == "dijkstra" else team.positions.tobytes()
+            if key in seen or self.spent >= self.budget:
+                break
+            seen.add(key)
+            step = team.step()
+            if not step.moved.any():
+                break
+        return best[0], float(best[1]), best[2]
+
+    def from_start(self, name, start, rounds, candidates):
+        positions, cost, part = self.lloyd(start)
+        self.history.append({"start": name, "stage": "lloyd", "steps": self.spent, "cost": cost,
+                             "accepted": True})
+        accepted = 0
+        while accepted < rounds and self.spent < self.budget:
+            better = self.relocate(positions, cost, part, candidates, name)
+            if better is None:
+                break
+            positions, cost, part = better
+            accepted += 1
+        return positions, cost, part, name, accepted
+
+    def relocate(self, positions, cost, part, candidates, name):
+        """First improving relocation among the cheapest robots and costliest cells."""
+        removal = removal_costs(part)
+        cheapest = np.argsort(removal, kind="stable")[:candidates]
+        costliest = np.argsort(-part.cell_cost, kind="stable")[:candidates]
+        for j in costliest:
+            halves = split_cell(part, int(j))
+            if halves is None:
+                continue
+            for i in cheapest:
+                if i == j or self.spent >= self.budget:
+                    continue
+                trial = positions.copy()
+                trial[j], trial[i] = halves
+                new_positions, new_cost, new_part = self.lloyd(trial)
+                ok = new_cost < cost
+                self.history.append({"start": name, "stage": f"relocate robot {int(i)} into cell {int(j)}",
+                                     "steps": self.spent, "cost": new_cost, "accepted": bool(ok)})
+                if ok:
+                    return new_positions, new_cost, new_part
+        return None
+
+
+def removal_costs(part: Partition) -> np.ndarray:
+    """(N,) exact rise of H if each robot alone were removed and the others took its cell:
+    the integral over its cell of phi (d2^2 - d^2), d2 the distance to the nearest other
+    robot (inf where no other robot can reach the cell). One pass for all robots."""
+    d2 = second_distances(part)
+    lab = part.labels
+    d1 = part.distance
+    inside = lab >= 0
+    rise = np.where(inside, part.density * (np.where(np.isfinite(d2), d2, 0.0) ** 2 - np.where(inside, d1, 0.0) ** 2), 0.0)
+    out = np.bincount(lab[inside], weights=rise[inside], minlength=part.n_sites) * part.grid.cell_area
+    unreachable = inside & ~np.isfinite(d2) & (part.density > 0)
+    out[np.unique(lab[unreachable])] = np.inf
+    out[part.mass == 0] = 0.0
+    return out
+
+
+def second_distances(part: Partition) -> np.ndarray:
+    """(H, W) metres from each cell to the nearest robot other than its own."""
+    from ._kernels import reduce
+
+    h, w = part.grid.shape
+    pw = w + 2
+    labels = part._labels_flat
+    dist = part._dist_flat
+    n = labels.shape[0]
+    cells = np.empty(n, dtype=np.int64)
+    keys = np.empty(n)
+    count = reduce.boundary_candidates(labels, dist, pw, part.grid.resolution, cells, keys)
+    order = np.argsort(keys[:count], kind="stable")
+    out = np.full(n, np.inf)
+    buckets = np.empty((4, int(part.grid.free_count) + count + 8), dtype=np.int64)
+    blen = np.zeros(4, dtype=np.int64)
+    reduce.second_distance(labels, dist, pw, part.grid.resolution, cells[:count][order],
+                           keys[:count][order], out, buckets, blen)
+    return common.crop(out, (h, w)).copy()
+
+
+def split_cell(part: Partition, j: int):
+    """Two positions that split robot j's cell: a two-site Lloyd inside the cell (cropped
+    to its bounding box), from the robot and the cell's point with the largest phi d^2.
+    None if the cell is a single grid cell."""
+    r0, r1, c0, c1 = part.bounding_boxes[j]
+    if r1 < 0:
+        return None
+    grid = part.grid
+    mask = part.labels[r0:r1 + 1, c0:c1 + 1] == j
+    if mask.sum() < 2:
+        return None
+    h = grid.shape[0]
+    origin = (grid.origin[0] + c0 * grid.resolution, grid.origin[1] + (h - 1 - r1) * grid.resolution)
+    sub = GridMap(mask, grid.resolution, origin)
+    density = np.where(mask, part.density[r0:r1 + 1, c0:c1 + 1], 0.0)
+    dist = part.distance[r0:r1 + 1, c0:c1 + 1]
+    score = np.full(mask.shape, -1.0)
+    score[mask] = (density[mask] if density.any() else 1.0) * dist[mask] ** 2
+    far = np.unravel_index(int(np.argmax(score)), score.shape)
+    start = np.array([part.sites[j], sub.cell_to_world([far])[0]])
+    if np.array_equal(sub.world_to_cell(start[:1]), sub.world_to_cell(start[1:])):
+        return None
+    if not density.any():
+        density = mask.astype(np.float64)
+    team = Coverage(sub, start, density=density, method=part.method, tol=0.0, patience=1)
+    run = team.run(50)
+    return run.final_positions[0], run.final_positions[1]
+
+
+# -- assignment ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Assignment:
+    """Which robot goes to which goal, how far, and by which path."""
+
+    goal_of_robot: np.ndarray   # (N,) index into the goals
+    distance: np.ndarray        # (N,) geodesic metres each robot travels
+    total: float
+    longest: float
+    paths: tuple                # (N,) (k, 2) world polylines from robot to its goal
+    objective: str
+
+
+def geodesic_distance_matrix(grid: GridMap, sources: np.ndarray, targets: np.ndarray,
+                             method: str = "dijkstra") -> np.ndarray:
+    """(N, M) geodesic metres from each source to each target (inf between components)."""
+    t_cells = grid.world_to_cell(targets)
+    out = np.empty((len(sources), len(targets)))
+    for i, s in enumerate(sources):
+        part = geodesic_voronoi(grid, s[None], method=method)
+        out[i] = part.distance[t_cells[:, 0], t_cells[:, 1]]
+    return out
+
+
+def assign_goals(grid: GridMap, robots, goals, *, objective: str = "total",
+                 method: str = "dijkstra") -> Assignment:
+    """Send each robot to one goal along free paths.
+
+    ``objective="total"`` minimises the sum of geodesic travel distances
+    (``scipy.optimize.linear_sum_assignment``); ``"longest"`` minimises the longest single
+    trip, then the total among the assignments that achieve it. Needs as many goals as
+    robots (or more: the extra goals stay empty).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    objective = choice(objective, "objective", OBJECTIVES)
+    start, _, _ = prepare_sites(grid, robots, name="robots")
+    target, _, _ = prepare_sites(grid, goals, name="goals")
+    if len(target) < len(start):
+        raise InputError(f"goals: expected at least as many goals as robots ({len(start)}), got {len(target)}")
+    dist = geodesic_distance_matrix(grid, start, target, method)
+    if not np.isfinite(dist).any(axis=1).all():
+        k = int(np.flatnonzero(~np.isfinite(dist).any(axis=1))[0])
+        raise InputError(f"robots[{k}] cannot reach any goal: they lie in other free components")
+    big = np.nanmax(np.where(np.isfinite(dist), dist, np.nan)) * (len(start) + 1) + 1.0
+    finite = np.where(np.isfinite(dist), dist, big)
+    if objective == "total":
+        rows, cols = linear_sum_assignment(finite)
+    else:
+        rows, cols = _bottleneck_assignment(finite, big)
+    if (finite[rows, cols] >= big).any():
+        raise InputError("goals: no assignment sends every robot to a goal it can reach")
+    goal_of = np.empty(len(start), dtype=np.int64)
+    goal_of[rows] = cols
+    d = dist[np.arange(len(start)), goal_of]
+    paths = tuple(readonly(shortest_path(grid, start[i], target[goal_of[i]], method)) for i in range(len(start)))
+    return Assignment(goal_of_robot=readonly(goal_of), distance=readonly(d), total=float(d.sum()),
+                      longest=float(d.max()), paths=paths, objective=objective)
+
+
+def _bottleneck_assignment(cost: np.ndarray, big: float):
+    """Minimise the largest cost, then the total among assignments achieving it."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
+    values = np.unique(cost[cost < big])
+    lo, hi = 0, len(values) - 1
+    n = cost.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        match = maximum_bipartite_matching(csr_matrix(cost <= values[mid]), perm_type="column")
+        if (match >= 0).sum() == n:
+            hi = mid
+        else:
+            lo = mid + 1
+    capped = np.where(cost <= values[lo], cost, big)
+    return linear_sum_assignment(capped)
+
+
+def shortest_path(grid: GridMap, start, goal, method: str = "dijkstra") -> np.ndarray:
+    """(k, 2) world polyline of the taut shortest free path from ``start`` to ``goal``."""
+    part = geodesic_voronoi(grid, np.asarray(start, float)[None], method=method)
+    h, w = grid.shape
+    pw = w + 2
+    (gr, gc), = grid.world_to_cell(np.asarray(goal, float)[None])
+    if part.labels[gr, gc] != 0:
+        raise InputError(f"goal ({goal[0]:g}, {goal[1]:g}) cannot be reached from ({start[0]:g}, {start[1]:g})")
+    trace = np.empty(int(part.area[0] / grid.cell_area) + 2, dtype=np.int64)
+    k = motion.trace_to_site(part._labels_flat, part._dist_flat, pw, (gr + 1) * pw + gc + 1, trace)
+    cells = trace[:k][::-1]
+    res = grid.resolution
+    ox, oy = grid.origin
+    pts = np.empty((k + 2, 2))
+    pts[0] = [(h - 0.5) - (start[1] - oy) / res, (start[0] - ox) / res - 0.5]
+    pts[1:-1, 0] = cells // pw - 1
+    pts[1:-1, 1] = cells % pw - 1
+    pts[-1] = [(h - 0.5) - (goal[1] - oy) / res, (goal[0] - ox) / res - 0.5]
+    walked = np.empty((k + 2, 2))
+    state = common.padded_state(grid.free)
+    m, _ = motion.advance(state, pw, pts, k + 2, np.inf, walked)
+    walked = walked[:m]
+    return np.column_stack([ox + (walked[:, 1] + 0.5) * res, oy + (h - 0.5 - walked[:, 0]) * res])
+
+
+def drive(paths, max_speed: float, dt: float = 1.0) -> np.ndarray:
+    """(T + 1, N, 2) positions of robots driving their polylines at ``max_speed``; each
+    stops at its goal, the last arriving at step T."""
+    from ._validate import positive_number
+
+    speed = positive_number(max_speed, "max_speed") * positive_number(dt, "dt")
+    lengths = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))]) for p in paths]
+    steps = max(1, max(int(math.ceil(l[-1] / speed - 1e-12)) for l in lengths)) if paths else 0
+    out = np.empty((steps + 1, len(paths), 2))
+    for i, (p, l) in enumerate(zip(paths, lengths)):
+        s = np.minimum(np.arange(steps + 1) * speed, l[-1])
+        out[:, i, 0] = np.interp(s, l, p[:, 0]) if len(p) > 1 else p[0, 0]
+        out[:, i, 1] = np.interp(s, l, p[:, 1]) if len(p) > 1 else p[0, 1]
+    return readonly(out)
+
+
+__all__ = ["deploy", "Deployment", "assign_goals", "Assignment", "shortest_path", "drive",
+           "seeded_start", "removal_costs", "split_cell", "geodesic_distance_matrix",
+           "SEEDING_MODES", "OBJECTIVES"]

@@ -34,6 +34,7 @@ from ._validate import as_points, choice, positive_int, positive_number, readonl
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
+from .incremental import IncrementalPartition
 from .partition import METHODS, Partition, geodesic_voronoi, prepare_sites
 
 CENTROID_LAWS = ("projected", "geodesic")
@@ -225,7 +226,7 @@ class Coverage:
     def __init__(self, grid: GridMap, start, *, density=None, method: str = "dijkstra",
                  centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
                  tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
-                 order: int = 2):
+                 order: int = 2, incremental: bool = True):
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
         self.grid = grid
@@ -246,6 +247,11 @@ class Coverage:
         self._positions = positions
         self._state = padded_state(grid.free)
         self._partition: Partition | None = None
+        # Dijkstra cells are updated from the previous step (the same result, faster);
+        # the geodesic law needs waypoints, which only a fresh computation gives
+        self._incremental = (IncrementalPartition(grid, density=self.density)
+                             if incremental and self.method == "dijkstra" and self.centroid == "projected"
+                             else None)
         self.index = 0
 
     @property
@@ -257,9 +263,12 @@ class Coverage:
     def partition(self) -> Partition:
         """The partition at the current positions."""
         if self._partition is None:
-            self._partition = geodesic_voronoi(self.grid, self._positions, method=self.method,
-                                               density=self.density, order=self.order,
-                                               first_waypoints=self.centroid == "geodesic")
+            if self._incremental is not None:
+                self._partition = self._incremental.update(self._positions)
+            else:
+                self._partition = geodesic_voronoi(self.grid, self._positions, method=self.method,
+                                                   density=self.density, order=self.order,
+                                                   first_waypoints=self.centroid == "geodesic")
         return self._partition
 
     def goals(self, partition: Partition | None = None) -> np.ndarray:
@@ -352,7 +361,7 @@ class Coverage:
 def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = "dijkstra",
           centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
           tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
-          robots: int | None = None, seed=0, order: int = 2) -> CoverageRun:
+          robots: int | None = None, seed=0, order: int = 2, incremental: bool = True) -> CoverageRun:
     """Run Lloyd's algorithm with robot motion from ``start`` until the team settles.
 
     Parameters
@@ -382,6 +391,9 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
         Converged when no robot moved more than ``tol`` metres for ``patience`` steps.
     sensing : Sensing, optional
         Also report the paper's detection value and the covered fraction per step.
+    incremental : bool
+        Update Dijkstra partitions from the previous step instead of from scratch (the
+        result is identical; see :mod:`gridcov.incremental`).
 
     Returns
     -------
@@ -395,7 +407,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
         raise InputError(f"robots: expected {robots} start positions, got {len(as_points(start, 'start'))}")
     team = Coverage(grid, start, density=density, method=method, centroid=centroid,
                     max_speed=max_speed, dt=dt, tol=tol, patience=patience, sensing=sensing,
-                    order=order)
+                    order=order, incremental=incremental)
     return team.run(iterations)
 
 

@@ -301,6 +301,14 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
 
 
 def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool):
+    dist, labels, waypoints, shift = dijkstra_state(grid, pts, cells, want_waypoints)
+    dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, dist.shape[0])
+    return labels, dist.view(np.float64), waypoints
+
+
+def dijkstra_state(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool = False):
+    """The fixed-point state of a fresh Dijkstra partition: (dist, labels, waypoints or
+    None, shift), flat and padded (see gridcov._kernels.dijkstra)."""
     h, w = grid.shape
     pw = w + 2
     n_padded = (h + 2) * pw
@@ -308,19 +316,14 @@ def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoi
     labels = np.empty(n_padded, dtype=np.int32)
     # memory-bound passes: a second thread does not pay (measured), so these run serially
     dijkstra.init_padded(grid.free, dist, labels, 0, h + 2)
-    seeds = common.padded_index(cells[:, 0], cells[:, 1], w)
-    # a bucket holds the cells of one cell-wide band of every front; double when full
-    buckets, blen = dijkstra.bucket_store(max(4096, 16 * (h + w)), n_padded)
-    dijkstra.seed_sites(dist, labels, seeds, buckets, blen)
+    sites = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w))
     first = np.zeros((2, n_padded)) if want_waypoints else np.zeros((2, 1))
-    site_rc = _continuous_cells(grid, pts)
-    cursor = np.zeros(3, dtype=np.int64)
     shift = dijkstra.fixed_point_shift(grid.free_count)
-    while dijkstra.grow(dist, labels, pw, shift, buckets, blen, cursor, first, site_rc,
-                        want_waypoints):
-        buckets = dijkstra.enlarge(buckets)
-    dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, n_padded)
-    return labels, dist.view(np.float64), (first if want_waypoints else None)
+    # a bucket holds the cells of one cell-wide band of every front; doubled when full
+    dijkstra.run_queue(dist, labels, pw, shift, sites, np.zeros(len(sites), dtype=np.int64),
+                       False, first, _continuous_cells(grid, pts), want_waypoints,
+                       capacity=max(4096, 16 * (h + w)))
+    return dist, labels, (first if want_waypoints else None), shift
 
 
 def _continuous_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:

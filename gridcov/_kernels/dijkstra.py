@@ -61,29 +61,37 @@ def init_padded(free, dist, labels, row_start, row_stop):
 
 
 @nb.njit(cache=True, nogil=True)
-def seed_sites(dist, labels, seeds, buckets, blen):
-    """Put each site's cell in bucket 0; a cell already held by a lower index is skipped.
-
-    Returns the number of sites that got their cell."""
-    placed = 0
+def place_sites(dist, labels, seeds):
+    """Give each site's cell distance 0 and the site's index; a cell an earlier (lower)
+    index already holds stays with it. Returns the flat cells that got a site, in order."""
+    placed = np.empty(seeds.shape[0], dtype=np.int64)
+    n = 0
     for k in range(seeds.shape[0]):
         s = seeds[k]
-        if labels[s] >= 0:
+        if labels[s] >= 0 and dist[s] == 0:
             continue
         labels[s] = k
         dist[s] = 0
-        buckets[0, blen[0]] = s
-        blen[0] += 1
-        placed += 1
-    return placed
+        placed[n] = s
+        n += 1
+    return placed[:n]
 
 
 @nb.njit(cache=True, nogil=True)
-def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want_waypoints):
-    """Run the bucket queue until it is empty (returns 0) or a bucket is nearly full
-    (returns 1; grow ``buckets`` and call again: ``cursor`` holds where to resume).
+def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
+         waypoint, site_rc, want_waypoints):
+    """Run the bucket queue from ``seeds`` until it is empty (returns 0) or a bucket is
+    nearly full (returns 1; enlarge ``buckets`` and call again: ``cursor`` holds where to
+    resume).
 
-    ``cursor`` = [current bucket, position in it, count of empty buckets in a row].
+    ``seeds`` are flat cells whose distance and label are already set, with
+    ``seed_keys`` their distances, sorted ascending; each enters the queue when its
+    bucket comes up, unless it was lowered meanwhile. From scratch the seeds are the
+    sites at distance 0. With ``push_ties`` a cell relabelled by an equal-length path
+    from a lower site index is queued again so that its relabelling spreads (needed
+    when the cells after it were settled before, as in an incremental update).
+
+    ``cursor`` = [current bucket, position in it, empty buckets in a row, next seed].
     With ``want_waypoints``, ``waypoint[:, v]`` receives the (row, col) of the first
     waypoint of v's shortest path from its site (see ``_first_waypoint_at``; ``site_rc``
     holds the sites' positions in cell coordinates).
@@ -91,15 +99,34 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want
     cap = buckets.shape[1] - _BUCKET_MARGIN
     one = np.int64(1) << shift
     diagonal = np.int64(round(SQRT2 * 2.0 ** shift))
+    n_seeds = seeds.shape[0]
     cur = cursor[0]
     i = cursor[1]
     empty_run = cursor[2]
+    nxt = cursor[3]
     while True:
         b = cur & 3
+        while nxt < n_seeds and (seed_keys[nxt] >> shift) <= cur:
+            if blen[b] >= cap:
+                cursor[0] = cur
+                cursor[1] = i
+                cursor[2] = empty_run
+                cursor[3] = nxt
+                return 1
+            s = seeds[nxt]
+            if dist[s] == seed_keys[nxt]:
+                buckets[b, blen[b]] = s
+                blen[b] += 1
+            nxt += 1
         if blen[b] == 0:
             empty_run += 1
             if empty_run > 3:
-                break
+                if nxt >= n_seeds:
+                    break
+                cur = seed_keys[nxt] >> shift  # skip to the next seed's bucket
+                empty_run = 0
+                i = 0
+                continue
             cur += 1
             i = 0
             continue
@@ -109,6 +136,7 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want
                 cursor[0] = cur
                 cursor[1] = i
                 cursor[2] = empty_run
+                cursor[3] = nxt
                 return 1
             v = buckets[b, i]
             i += 1
@@ -122,38 +150,17 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want
             dw = dist[v - 1]
             nd = dv + one
             nb_ = (nd >> shift) & 3
-            if nd < dn:
-                u = v - pw
-                dist[u] = nd
-                labels[u] = lab
-                buckets[nb_, blen[nb_]] = u
-                blen[nb_] += 1
-            elif nd == dn and lab < labels[v - pw]:
-                labels[v - pw] = lab
-            if nd < de:
-                u = v + 1
-                dist[u] = nd
-                labels[u] = lab
-                buckets[nb_, blen[nb_]] = u
-                blen[nb_] += 1
-            elif nd == de and lab < labels[v + 1]:
-                labels[v + 1] = lab
-            if nd < ds:
-                u = v + pw
-                dist[u] = nd
-                labels[u] = lab
-                buckets[nb_, blen[nb_]] = u
-                blen[nb_] += 1
-            elif nd == ds and lab < labels[v + pw]:
-                labels[v + pw] = lab
-            if nd < dw:
-                u = v - 1
-                dist[u] = nd
-                labels[u] = lab
-                buckets[nb_, blen[nb_]] = u
-                blen[nb_] += 1
-            elif nd == dw and lab < labels[v - 1]:
-                labels[v - 1] = lab
+            for u, du in ((v - pw, dn), (v + 1, de), (v + pw, ds), (v - 1, dw)):
+                if nd < du:
+                    dist[u] = nd
+                    labels[u] = lab
+                    buckets[nb_, blen[nb_]] = u
+                    blen[nb_] += 1
+                elif nd == du and lab < labels[u]:
+                    labels[u] = lab
+                    if push_ties:
+                        buckets[nb_, blen[nb_]] = u
+                        blen[nb_] += 1
             # diagonals: only where both orthogonal cells beside the step are free
             nd = dv + diagonal
             nb_ = (nd >> shift) & 3
@@ -172,12 +179,16 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want
                         blen[nb_] += 1
                     elif nd == du and lab < labels[u]:
                         labels[u] = lab
+                        if push_ties:
+                            buckets[nb_, blen[nb_]] = u
+                            blen[nb_] += 1
         blen[b] = 0
         cur += 1
         i = 0
     cursor[0] = cur
     cursor[1] = 0
     cursor[2] = empty_run
+    cursor[3] = nxt
     return 0
 
 
@@ -251,6 +262,16 @@ def fixed_point_shift(free_cells: int) -> int:
     cells can overflow an int64 (sqrt(2) per cell at most, with room to add one step)."""
     bound = max(1, free_cells) * 1.5 + 2
     return int(min(MAX_SHIFT, 62 - math.ceil(math.log2(bound))))
+
+
+def run_queue(dist, labels, pw, shift, seeds, seed_keys, push_ties, waypoint, site_rc,
+              want_waypoints, capacity):
+    """``grow`` until done, enlarging the buckets whenever it asks."""
+    buckets, blen = bucket_store(capacity, dist.shape[0])
+    cursor = np.zeros(4, dtype=np.int64)
+    while grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
+               waypoint, site_rc, want_waypoints):
+        buckets = enlarge(buckets)
 
 
 def bucket_store(capacity: int, n_cells: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,120 @@
+"""Partitions updated from the previous one as robots move, equal to a fresh computation.
+
+Between steps robots move a little and most cells keep their owner. Recomputing from
+scratch costs a full Dijkstra; here only what can change is redone:
+
+1. Robots whose cell (the grid cell they stand in) did not change keep their distance
+   fields exactly: nothing of theirs is touched.
+2. Each other robot's old cell gets, cell by cell, the exact distance to the robot's new
+   cell wherever the box spanned by the two is free of obstacles (an octile path runs
+   inside it and nothing is shorter); elsewhere it is emptied. This is O(1) per cell.
+3. From the frontier (cells next to a cell of another robot or an emptied one) and the
+   robots' new cells, the Dijkstra queue lowers what can be lowered, relabelling ties
+   toward the lowest index as it goes.
+
+Every stored value is then the length of a real path to some robot, and no edge can
+lower its neighbour any more: the distances are the shortest ones and the labels those
+of the lowest-index nearest robot, bit for bit what ``geodesic_voronoi`` returns (tested
+on many random runs). Only the Dijkstra engine updates this way; fast marching values
+depend on the marching order and are always recomputed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._kernels import common, dijkstra, incremental
+from ._validate import readonly
+from .density import as_density
+from .grid import GridMap
+from .partition import Partition, dijkstra_state, prepare_sites
+
+
+def obstacle_table(grid: GridMap) -> np.ndarray:
+    """(H + 1, W + 1) int32 summed-area table of the obstacle cells (cached per map)."""
+    table = grid._cache.get("obstacle_sat")
+    if table is None:
+        table = np.zeros((grid.shape[0] + 1, grid.shape[1] + 1), dtype=np.int32)
+        table[1:, 1:] = np.cumsum(np.cumsum(~grid.free, axis=0, dtype=np.int32), axis=1, dtype=np.int32)
+        table = grid._cache["obstacle_sat"] = readonly(table)
+    return table
+
+
+class IncrementalPartition:
+    """Dijkstra partitions of one map for a sequence of site positions.
+
+    >>> import gridcov
+    >>> grid = gridcov.synthetic.office()
+    >>> parts = IncrementalPartition(grid)
+    >>> first = parts.update(gridcov.start_positions(grid, 8, seed=1))
+    >>> second = parts.update(first.sites + 0.05)   # equal to geodesic_voronoi(grid, ...)
+    """
+
+    def __init__(self, grid: GridMap, *, density=None):
+        self.grid = grid
+        self.density = as_density(grid, density)
+        self._dist = None      # fixed-point state of the last partition
+        self._labels = None
+        self._shift = None
+        self._last: Partition | None = None
+        self._marks = None
+        self.last_update: dict = {}
+
+    def update(self, sites, *, snap: bool = False) -> Partition:
+        """The partition of the map by ``sites`` (world metres)."""
+        grid = self.grid
+        pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
+        last = self._last
+        if last is None or len(cells) != last.n_sites:
+            self._dist, self._labels, _, self._shift = dijkstra_state(grid, pts, cells)
+            self.last_update = {"mode": "full", "moved": len(cells)}
+            return self._publish(pts, cells, snapped)
+        same_cell = (cells == last.site_cells).all(axis=1)
+        owner = last.labels[cells[:, 0], cells[:, 1]]
+        # a robot that owns nothing (its cell is shared with a lower index) is placed again
+        moved = ~same_cell | (owner != np.arange(len(cells)))
+        if not moved.any():
+            self.last_update = {"mode": "same", "moved": 0}
+            return self._publish(pts, cells, snapped, reuse=last)
+        h, w = grid.shape
+        pw = w + 2
+        boxes = np.ascontiguousarray(last.bounding_boxes, dtype=np.int64)
+        holes = incremental.refill(self._dist, self._labels, pw, self._shift, obstacle_table(grid),
+                                   boxes, moved, cells)
+        new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
+        for k, s in zip(np.flatnonzero(moved), new_sites):
+            if self._dist[s] != 0 or not (0 <= self._labels[s] < k):
+                self._dist[s] = 0
+                self._labels[s] = k
+        if self._marks is None:
+            self._marks = np.zeros(self._dist.shape[0], dtype=np.uint8)
+        found = np.empty(self._dist.shape[0], dtype=np.int64)
+        n = incremental.frontier(self._dist, self._labels, pw, h, w, boxes, moved, new_sites,
+                                 self._marks, found)
+        seeds = np.empty(n, dtype=np.int64)
+        keys = np.empty(n, dtype=np.int64)
+        incremental.sort_by_bucket(found[:n], self._dist, self._shift, seeds, keys)
+        dijkstra.run_queue(self._dist, self._labels, pw, self._shift, seeds, keys, True,
+                           np.zeros((2, 1)), np.zeros((1, 2)), False,
+                           capacity=max(4096, 16 * (h + w)))
+        self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
+                            "seeds": int(n)}
+        return self._publish(pts, cells, snapped)
+
+    def _publish(self, pts, cells, snapped, reuse: Partition | None = None) -> Partition:
+        if reuse is not None:
+            labels, dist = reuse._labels_flat, reuse._dist_flat
+        else:
+            labels = np.empty_like(self._labels)
+            dist = np.empty(self._dist.shape[0])
+            incremental.to_metres(self._dist, self._labels, self.grid.resolution, self._shift, dist, labels)
+            readonly(labels)
+            readonly(dist)
+        part = Partition(grid=self.grid, sites=readonly(pts), site_cells=readonly(cells), method="dijkstra",
+                         density=self.density, snapped=readonly(snapped), _labels_flat=labels,
+                         _dist_flat=dist)
+        self._last = part
+        return part
+
+
+__all__ = ["IncrementalPartition", "obstacle_table"]

@@ -42,9 +42,15 @@ def row_chunks(n_rows: int, chunk_rows: int | None = None) -> list[tuple[int, in
     return [(start, min(start + step, n_rows)) for start in range(0, n_rows, step)]
 
 
+def map_tasks(func, items) -> list:
+    """``[func(item) for item in items]``, on the worker threads when there is more than
+    one item and more than one worker; results come back in order."""
+    items = list(items)
+    if len(items) <= 1 or worker_count() == 1:
+        return [func(item) for item in items]
+    return list(_executor().map(func, items))
+
+
 def map_chunks(func, chunks) -> list:
-    """Call ``func(start, stop)`` on every chunk, on the worker threads when there is
-    more than one chunk and more than one worker; results come back in chunk order."""
-    if len(chunks) <= 1 or worker_count() == 1:
-        return [func(start, stop) for start, stop in chunks]
-    return list(_executor().map(lambda chunk: func(*chunk), chunks))
+    """Call ``func(start, stop)`` on every chunk (see ``map_tasks``)."""
+    return map_tasks(lambda chunk: func(*chunk), chunks)

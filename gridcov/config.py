@@ -37,3 +37,7 @@ REDUCTION_CHUNK_ROWS = 256
 #: Threads for the row-chunked kernels (initialisation, moments, distance conversion);
 #: 0 means one per available core. Results do not depend on it.
 THREADS = 0
+
+#: Dijkstra partitions of maps with at least this many cells run on two cores (two
+#: halves at once, joined exactly) when two are available; smaller ones on one.
+SPLIT_MIN_CELLS = 1 << 18

@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import config
 from ._kernels import common, dijkstra, fmm, reduce
-from ._parallel import map_chunks, row_chunks
+from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 from ._validate import as_points, choice, readonly
 from .density import as_density
 from .errors import GridcovWarning, InputError, SiteError, describe
@@ -308,22 +309,80 @@ def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoi
 
 def dijkstra_state(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool = False):
     """The fixed-point state of a fresh Dijkstra partition: (dist, labels, waypoints or
-    None, shift), flat and padded (see gridcov._kernels.dijkstra)."""
+    None, shift), flat and padded (see gridcov._kernels.dijkstra).
+
+    On a large map with two cores free the work is split in two halves run at once and
+    joined exactly (see ``_split_state``); the result does not depend on it."""
     h, w = grid.shape
+    shift = dijkstra.fixed_point_shift(grid.free_count)
+    if not want_waypoints and h >= 64 and h * w >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
+        dist, labels = _split_state(grid, cells, shift)
+        return dist, labels, None, shift
     pw = w + 2
     n_padded = (h + 2) * pw
     dist = np.empty(n_padded, dtype=np.int64)
     labels = np.empty(n_padded, dtype=np.int32)
-    # memory-bound passes: a second thread does not pay (measured), so these run serially
     dijkstra.init_padded(grid.free, dist, labels, 0, h + 2)
-    sites = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w))
+    sites = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w),
+                                 np.arange(len(cells), dtype=np.int32))
     first = np.zeros((2, n_padded)) if want_waypoints else np.zeros((2, 1))
-    shift = dijkstra.fixed_point_shift(grid.free_count)
     # a bucket holds the cells of one cell-wide band of every front; doubled when full
     dijkstra.run_queue(dist, labels, pw, shift, sites, np.zeros(len(sites), dtype=np.int64),
                        False, first, _continuous_cells(grid, pts), want_waypoints,
                        capacity=max(4096, 16 * (h + w)))
     return dist, labels, (first if want_waypoints else None), shift
+
+
+def _split_state(grid: GridMap, cells: np.ndarray, shift: int):
+    """Dijkstra on both cores with the same result as on one.
+
+    The rows are cut in two halves. Each half is solved on its own thread from its own
+    sites, the other half being a wall, in one buffer laid out as padded top half,
+    shared wall row, padded bottom half. Every value is then the length of a real path,
+    and only the edges across the cut can still lower anything: the bottom half is
+    moved up over the wall row and the queue runs once more from the two rows beside
+    the cut, relabelling ties as it goes (the incremental update's argument).
+    """
+    from ._kernels import incremental
+
+    h, w = grid.shape
+    pw = w + 2
+    m = h // 2
+    dist_buf = np.empty((h + 3) * pw, dtype=np.int64)
+    labels_buf = np.empty((h + 3) * pw, dtype=np.int32)
+    halves = []
+    for rows, offset in ((slice(0, m), 0), (slice(m, h), (m + 1) * pw)):
+        n_rows = rows.stop - rows.start
+        size = (n_rows + 2) * pw
+        inside = (cells[:, 0] >= rows.start) & (cells[:, 0] < rows.stop)
+        halves.append((grid.free[rows], dist_buf[offset:offset + size], labels_buf[offset:offset + size],
+                       common.padded_index(cells[inside, 0] - rows.start, cells[inside, 1], w),
+                       np.flatnonzero(inside).astype(np.int32), n_rows))
+
+    def solve(half):
+        free, dist, labels, seeds, seed_labels, n_rows = half
+        dijkstra.init_padded(free, dist, labels, 0, n_rows + 2)
+        placed = dijkstra.place_sites(dist, labels, seeds, seed_labels)
+        dijkstra.run_queue(dist, labels, pw, shift, placed, np.zeros(len(placed), dtype=np.int64),
+                           False, np.zeros((2, 1)), np.zeros((1, 2)), False,
+                           capacity=max(4096, 8 * (n_rows + w)))
+
+    map_tasks(solve, halves)   # the kernels release the GIL
+    # drop the wall row: the bottom half's rows move up by one
+    tail = slice((m + 1) * pw, (h + 2) * pw)
+    dist_buf[tail] = dist_buf[(m + 2) * pw:(h + 3) * pw].copy()
+    labels_buf[tail] = labels_buf[(m + 2) * pw:(h + 3) * pw].copy()
+    dist = dist_buf[:(h + 2) * pw]
+    labels = labels_buf[:(h + 2) * pw]
+    # the queue again from the two rows beside the cut (unpadded rows m - 1 and m)
+    band = np.arange(m * pw, (m + 2) * pw)
+    band = band[labels[band] >= 0]
+    seeds = np.empty(len(band), dtype=np.int64)
+    keys = np.empty(len(band), dtype=np.int64)
+    incremental.sort_by_bucket(band, dist, shift, seeds, keys)
+    dijkstra.run_queue(dist, labels, pw, shift, seeds, keys, True, np.zeros((2, 1)),
+                       np.zeros((1, 2)), False, capacity=max(4096, 16 * (h + w)))
+    return dist, labels
 
 
 def _continuous_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:

@@ -349,3 +349,31 @@ def test_nearest_free_cell_brute_force(case, x, y):
     cells = np.argwhere(free)
     d2 = np.sum((grid.cell_to_world(cells) - [x, y]) ** 2, axis=1)
     np.testing.assert_array_equal(got, cells[np.argmin(d2)])   # argmin: first in raster order
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), where=st.sampled_from(["anywhere", "top", "cut"]),
+       n=st.integers(1, 12))
+def test_two_core_split_equals_one_core(seed, where, n):
+    """The split Dijkstra (two halves at once, joined exactly) gives the same bits."""
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(64, 110)), int(rng.integers(8, 80))
+    free = rng.random((h, w)) < rng.uniform(0.5, 1.0)
+    free[rng.integers(h), rng.integers(w)] = True
+    grid = GridMap(free, resolution=0.1)
+    cells = np.argwhere(free)
+    pool = {"anywhere": cells, "top": cells[cells[:, 0] < h // 2],
+            "cut": cells[np.abs(cells[:, 0] - h // 2) <= 1]}[where]
+    if len(pool) == 0:
+        pool = cells
+    sites = grid.cell_to_world(pool[rng.integers(0, len(pool), n)])
+    saved = gridcov.config.SPLIT_MIN_CELLS
+    try:
+        gridcov.config.SPLIT_MIN_CELLS = 1 << 62
+        one = geodesic_voronoi(grid, sites)
+        gridcov.config.SPLIT_MIN_CELLS = 0
+        two = geodesic_voronoi(grid, sites)
+    finally:
+        gridcov.config.SPLIT_MIN_CELLS = saved
+    np.testing.assert_array_equal(one.labels, two.labels)
+    np.testing.assert_array_equal(one.distance, two.distance)

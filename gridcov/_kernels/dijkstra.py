@@ -61,16 +61,17 @@ def init_padded(free, dist, labels, row_start, row_stop):
 
 
 @nb.njit(cache=True, nogil=True)
-def place_sites(dist, labels, seeds):
-    """Give each site's cell distance 0 and the site's index; a cell an earlier (lower)
-    index already holds stays with it. Returns the flat cells that got a site, in order."""
+def place_sites(dist, labels, seeds, seed_labels):
+    """Give each site's cell distance 0 and the site's label; a cell an earlier (lower)
+    label already holds stays with it (``seed_labels`` ascend). Returns the flat cells
+    that got a site, in order."""
     placed = np.empty(seeds.shape[0], dtype=np.int64)
     n = 0
     for k in range(seeds.shape[0]):
         s = seeds[k]
         if labels[s] >= 0 and dist[s] == 0:
             continue
-        labels[s] = k
+        labels[s] = seed_labels[k]
         dist[s] = 0
         placed[n] = s
         n += 1

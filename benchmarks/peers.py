@@ -1,0 +1,137 @@
+"""What a user would use instead of gridcov, written the way they would write it.
+
+* scipy: ``scipy.sparse.csgraph.dijkstra(min_only=True)`` on the 8-connected,
+  no-corner-cutting graph (built once per map, timed apart); labels are the sources.
+* scikit-image: ``skimage.graph.MCP_Geometric`` with cost 1 on free cells (inf on
+  obstacles, 8-connected; it cuts corners, so its distances can be slightly shorter);
+  labels are not returned: each cell's start is found by following the traceback
+  offsets, resolved for all cells at once by pointer jumping.
+* scikit-fmm: ``skfmm.distance`` on a masked level set whose zero contour is a small
+  circle around each site; labels from ``skfmm.extension_velocities`` extending the
+  site index from the seeds, rounded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def scipy_graph(free: np.ndarray, resolution: float):
+    """CSR matrix of the 8-connected motion graph without corner cutting."""
+    from scipy.sparse import csr_matrix
+
+    h, w = free.shape
+    padded = np.pad(free, 1, constant_values=False)
+    index = np.arange(h * w).reshape(h, w)
+    rows, cols, weights = [], [], []
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr == 0 and dc == 0:
+                continue
+            ok = free & padded[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]
+            if dr and dc:
+                ok &= padded[1 + dr:1 + dr + h, 1:1 + w] & padded[1:1 + h, 1 + dc:1 + dc + w]
+            src = index[ok]
+            rows.append(src)
+            cols.append(src + dr * w + dc)
+            weights.append(np.full(src.size, resolution * (math.sqrt(2) if dr and dc else 1.0)))
+    return csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(h * w, h * w))
+
+
+def scipy_partition(graph, shape, cells):
+    """(labels, distance) from one multi-source scipy Dijkstra."""
+    from scipy.sparse.csgraph import dijkstra
+
+    h, w = shape
+    flat = cells[:, 0] * w + cells[:, 1]
+    dist, _, sources = dijkstra(graph, indices=flat, min_only=True, return_predecessors=True)
+    index_of = np.full(h * w, -1, dtype=np.int64)
+    index_of[flat[::-1]] = np.arange(len(flat))[::-1]   # a shared cell goes to the lowest index
+    labels = np.where(sources >= 0, index_of[np.maximum(sources, 0)], -1)
+    return labels.reshape(shape), dist.reshape(shape)
+
+
+def skimage_partition(free, cells, resolution):
+    """(labels, distance) from MCP_Geometric, labels by pointer jumping on the traceback."""
+    from skimage.graph import MCP_Geometric
+
+    costs = np.where(free, 1.0, np.inf)
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    cumulative, traceback = mcp.find_costs([tuple(c) for c in cells])
+    h, w = free.shape
+    offsets = np.asarray(mcp.offsets)
+    flat = np.arange(h * w)
+    tb = traceback.ravel()
+    valid = tb >= 0
+    pred = flat.copy()
+    r, c = np.divmod(flat[valid], w)
+    pred[valid] = (r - offsets[tb[valid], 0]) * w + (c - offsets[tb[valid], 1])
+    while True:                       # pointer jumping: O(log path length) passes
+        nxt = pred[pred]
+        if np.array_equal(nxt, pred):
+            break
+        pred = nxt
+    index_of = np.full(h * w, -1, dtype=np.int64)
+    fl = cells[:, 0] * w + cells[:, 1]
+    index_of[fl[::-1]] = np.arange(len(fl))[::-1]
+    labels = np.where(np.isfinite(cumulative.ravel()), index_of[pred], -1)
+    return labels.reshape(free.shape), cumulative * resolution
+
+
+def skfmm_level_set(free, sites_rc, radius_cells=2.0):
+    """Masked level set: distance to the nearest site minus a small seed radius (cells)."""
+    h, w = free.shape
+    rr, cc = np.mgrid[0:h, 0:w]
+    d = np.full(free.shape, np.inf)
+    nearest = np.zeros(free.shape, dtype=np.int64)
+    for k, (r, c) in enumerate(sites_rc):
+        dk = np.hypot(rr - r, cc - c)
+        closer = dk < d
+        d[closer] = dk[closer]
+        nearest[closer] = k
+    return np.ma.MaskedArray(d - radius_cells, ~free), nearest
+
+
+def skfmm_distance(phi, resolution):
+    import skfmm
+
+    return skfmm.distance(phi, dx=resolution, order=2)
+
+
+def skfmm_labels(phi, nearest, resolution):
+    """Labels by extending the nearest site's index from the seed circles."""
+    import skfmm
+
+    speed = np.ma.MaskedArray(nearest.astype(np.float64), np.ma.getmaskarray(phi))
+    _, ext = skfmm.extension_velocities(phi, speed, dx=resolution, order=2)
+    return np.rint(np.ma.getdata(ext)).astype(np.int64)
+
+
+def scipy_lloyd_step(graph, grid, positions):
+    """One projected-centroid Lloyd step written with scipy and numpy: partition,
+    centroids, cost, projection into the own cell, jump to the goal."""
+    cells = grid.world_to_cell(positions)
+    labels, dist = scipy_partition(graph, grid.shape, cells)
+    n = len(positions)
+    ok = labels >= 0
+    lab = labels[ok]
+    xx, yy = np.meshgrid(*grid.cell_centres())
+    mass = np.bincount(lab, minlength=n).astype(float)
+    cx = np.bincount(lab, weights=xx[ok], minlength=n) / np.maximum(mass, 1)
+    cy = np.bincount(lab, weights=yy[ok], minlength=n) / np.maximum(mass, 1)
+    cost = float((dist[ok] ** 2).sum() * grid.cell_area)
+    goals = np.column_stack([cx, cy])
+    gc = grid.world_to_cell(goals)
+    for i in range(n):
+        if mass[i] == 0:
+            goals[i] = positions[i]
+            continue
+        r, c = gc[i]
+        if not (0 <= r < grid.shape[0] and 0 <= c < grid.shape[1] and labels[r, c] == i):
+            mine = np.argwhere(labels == i)
+            k = np.argmin(((grid.cell_to_world(mine) - goals[i]) ** 2).sum(axis=1))
+            goals[i] = grid.cell_to_world(mine[[k]])[0]
+    return goals, cost

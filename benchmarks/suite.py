@@ -1,0 +1,380 @@
+"""The benchmark sections. Each returns a list of result rows (dicts).
+
+Timing: each case runs ``repeats`` times after one warm-up call, engines interleaved
+round by round so that every ratio compares medians taken in the same run under the
+same machine load.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+import gridcov
+from gridcov import config, synthetic
+from gridcov.incremental import IncrementalPartition
+
+from . import peers
+
+ROOT = Path(__file__).resolve().parent.parent
+REAL_MAPS = {
+    "willow (ROS, 0.1 m)": ROOT / "maps/ros/willow_2010/willow-2010-02-18-0.10.yaml",
+    "intel (SLAM, 0.05 m)": ROOT / "maps/slam/intel.yaml",
+    "warehouse (Nav2, 0.03 m)": ROOT / "maps/ros/nav2_warehouse/warehouse.yaml",
+    "64room (MovingAI)": ROOT / "maps/movingai/64room_000.map",
+}
+
+
+def synthetic_map(kind: str, n: int):
+    side = n * 0.05
+    if kind == "empty":
+        return synthetic.empty_square(side, 0.05)
+    if kind == "office":
+        return synthetic.office(side, side, 0.05)
+    if kind == "random":
+        return synthetic.random_obstacles(n, n, fill=0.2, seed=1)
+    if kind == "maze":
+        cells = max(2, n // 24)
+        return synthetic.maze(cells, cells, passage_m=1.0, wall_m=0.2, resolution=0.05, seed=1)
+    raise ValueError(kind)
+
+
+def sites_on(grid, n: int, seed: int = 0):
+    grid = grid.largest_component()
+    return grid, gridcov.start_positions(grid, n, "random", seed=seed)
+
+
+def timed(funcs: dict, repeats: int) -> dict:
+    """Median seconds of each function, interleaved round by round, after a warm-up."""
+    for f in funcs.values():
+        f()
+    times = {k: [] for k in funcs}
+    for _ in range(repeats):
+        for k, f in funcs.items():
+            t = time.perf_counter()
+            f()
+            times[k].append(time.perf_counter() - t)
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+# -- partitions ------------------------------------------------------------------------------
+def partition_case(label: str, grid, n_sites: int, repeats: int, peers_too: bool = True) -> dict:
+    grid, sites = sites_on(grid, n_sites)
+    cells = grid.world_to_cell(sites)
+    res = grid.resolution
+    funcs = {
+        "gridcov_dijkstra": lambda: gridcov.geodesic_voronoi(grid, sites),
+        "gridcov_fmm": lambda: gridcov.geodesic_voronoi(grid, sites, method="fmm"),
+    }
+    row = {"case": label, "cells": int(grid.shape[0] * grid.shape[1]), "free_cells": grid.free_count,
+           "sites": n_sites}
+    if peers_too:
+        t = time.perf_counter()
+        graph = peers.scipy_graph(grid.free, res)
+        row["scipy_graph_build_s"] = time.perf_counter() - t
+        rc = np.column_stack([(grid.shape[0] - 0.5) - (sites[:, 1] - grid.origin[1]) / res,
+                              (sites[:, 0] - grid.origin[0]) / res - 0.5])
+        phi, nearest = peers.skfmm_level_set(grid.free, rc)
+        funcs.update({
+            "scipy_solve": lambda: peers.scipy_partition(graph, grid.shape, cells),
+            "skimage_mcp": lambda: peers.skimage_partition(grid.free, cells, res),
+            "skfmm_distance": lambda: peers.skfmm_distance(phi, res),
+            "skfmm_distance_labels": lambda: (peers.skfmm_distance(phi, res),
+                                              peers.skfmm_labels(phi, nearest, res)),
+        })
+    row.update({f"{k}_s": v for k, v in timed(funcs, repeats).items()})
+    if peers_too:
+        row["dijkstra_vs_scipy_solve"] = row["scipy_solve_s"] / row["gridcov_dijkstra_s"]
+        row["dijkstra_vs_skimage"] = row["skimage_mcp_s"] / row["gridcov_dijkstra_s"]
+        row["fmm_vs_skfmm_distance"] = row["skfmm_distance_s"] / row["gridcov_fmm_s"]
+        row["fmm_vs_skfmm_labels"] = row["skfmm_distance_labels_s"] / row["gridcov_fmm_s"]
+        # the same answer as the oracle, checked while we are here
+        ours = gridcov.geodesic_voronoi(grid, sites)
+        _, ref = peers.scipy_partition(graph, grid.shape, cells)
+        fin = np.isfinite(ref)
+        row["dijkstra_max_rel_diff_vs_scipy"] = float(np.max(np.abs(ours.distance[fin] - ref[fin]) /
+                                                            np.maximum(ref[fin], 1e-300)))
+    return row
+
+
+def section_partitions(quick: bool, repeats: int) -> list:
+    rows = []
+    sizes = (256, 512, 1024) if quick else (256, 512, 1024, 2048)
+    for kind in ("empty", "office", "random", "maze"):
+        for n in sizes:
+            rows.append(partition_case(f"{kind} {n}x{n}", synthetic_map(kind, n), 64, repeats,
+                                       peers_too=not (quick and n > 512)))
+    office = synthetic_map("office", 1024)
+    for k in (16, 256) if quick else (16, 256, 1024):
+        rows.append(partition_case(f"office 1024x1024", office, k, repeats))
+    for name, path in REAL_MAPS.items():
+        rows.append(partition_case(name, gridcov.load_map(path), 64, repeats))
+    return rows
+
+
+# -- the Lloyd step and whole runs ----------------------------------------------------------
+def section_lloyd(quick: bool, repeats: int) -> list:
+    rows = []
+    grid = synthetic_map("office", 1024)
+    grid, start = sites_on(grid, 64, seed=3)
+    graph = peers.scipy_graph(grid.free, grid.resolution)
+    team = gridcov.Coverage(grid, start, max_speed=1.0)
+    scratch = gridcov.Coverage(grid, start, max_speed=1.0, incremental=False)
+    for _ in range(3):
+        team.step()
+        scratch.step()
+    positions = team.positions
+
+    def reference():
+        peers.scipy_lloyd_step(graph, grid, positions)
+
+    t = timed({"gridcov_step": team.step, "gridcov_step_from_scratch": scratch.step,
+               "partition_alone": lambda: gridcov.geodesic_voronoi(grid, team.positions),
+               "scipy_numpy_step": reference}, repeats)
+    rows.append({"case": "Lloyd step, office 1024x1024, 64 robots, 1 m/s", **{f"{k}_s": v for k, v in t.items()},
+                 "step_vs_partition": t["gridcov_step"] / t["partition_alone"],
+                 "scratch_step_vs_partition": t["gridcov_step_from_scratch"] / t["partition_alone"],
+                 "vs_scipy_numpy_step": t["scipy_numpy_step"] / t["gridcov_step"],
+                 "scratch_vs_scipy_numpy_step": t["scipy_numpy_step"] / t["gridcov_step_from_scratch"]})
+    # whole runs
+    square = synthetic.empty_square(10.0, 0.05)
+    paper_start = gridcov.start_positions(square, 20, "corner")
+    u = synthetic.u_passage(0.05)
+    u_start = gridcov.start_positions(u, 50, "corner")
+    runs = {
+        "paper experiment (20 robots, fmm, 1 m/s)":
+            lambda: gridcov.lloyd(square, paper_start, method="fmm", max_speed=1.0, iterations=400),
+        "U world, 50 robots, dijkstra, 1 m/s":
+            lambda: gridcov.lloyd(u, u_start, max_speed=1.0, iterations=400),
+        "U world deploy (defaults)": lambda: gridcov.deploy(u, u_start),
+    }
+    for name, f in runs.items():
+        f()
+        ts = []
+        for _ in range(max(3, repeats // 2)):
+            t0 = time.perf_counter()
+            out = f()
+            ts.append(time.perf_counter() - t0)
+        steps = getattr(out, "steps", None) or getattr(out, "steps_used", None)
+        cost = float(out.cost[-1]) if hasattr(out.cost, "__len__") else float(out.cost)
+        rows.append({"case": name, "seconds": float(np.median(ts)), "steps": steps, "final_cost": cost})
+    return rows
+
+
+# -- incremental partitions ----------------------------------------------------------------
+def _trajectory(grid, n, speed, steps, warm, seed=1):
+    team = gridcov.Coverage(grid, gridcov.start_positions(grid, n, "random", seed=seed), max_speed=speed,
+                            incremental=False)
+    for _ in range(warm):
+        team.step()
+    out = [team.positions]
+    for _ in range(steps):
+        team.step()
+        out.append(team.positions)
+    return out
+
+
+def section_incremental(quick: bool, repeats: int) -> list:
+    grid = synthetic_map("office", 1024)
+    rows = []
+    scenarios = [("every robot moves up to 3 cells per step (0.15 m/s)", 0.15, 12, 5),
+                 ("whole run from a random start (1 m/s), steps 1-60", 1.0, 60, 0),
+                 ("converging tail (1 m/s), steps 60-90", 1.0, 30, 60)]
+    for n in (64, 256):
+        for name, speed, steps, warm in scenarios:
+            traj = _trajectory(grid, n, speed, steps if not quick else min(steps, 12), warm)
+            inc_t, full_t, moved = [], [], []
+            parts = IncrementalPartition(grid)
+            parts.update(traj[0])
+            for positions in traj[1:]:
+                t0 = time.perf_counter()
+                a = parts.update(positions)
+                inc_t.append(time.perf_counter() - t0)
+                moved.append(parts.last_update.get("moved", 0))
+                t0 = time.perf_counter()
+                b = gridcov.geodesic_voronoi(grid, positions)
+                full_t.append(time.perf_counter() - t0)
+                assert np.array_equal(a.labels, b.labels) and np.array_equal(a.distance, b.distance)
+            rows.append({"case": f"{n} robots: {name}", "incremental_s": float(np.median(inc_t)),
+                         "from_scratch_s": float(np.median(full_t)),
+                         "speedup": float(np.median(full_t) / np.median(inc_t)),
+                         "mean_speedup_over_steps": float(np.sum(full_t) / np.sum(inc_t)),
+                         "robots_changing_cell_per_step": float(np.mean(moved)), "steps": len(inc_t)})
+    return rows
+
+
+# -- both cores ----------------------------------------------------------------------------
+def section_cores(quick: bool, repeats: int) -> list:
+    rows = []
+    grid = synthetic_map("office", 1024)
+    grid, sites = sites_on(grid, 64)
+    part = gridcov.geodesic_voronoi(grid, sites)
+    saved = config.THREADS
+    try:
+        out = {}
+        for threads in (1, 2):
+            config.THREADS = threads
+            gridcov._parallel._pool = None
+
+            def moments():
+                p = gridcov.geodesic_voronoi.__globals__["Partition"](
+                    grid=part.grid, sites=part.sites, site_cells=part.site_cells, method=part.method,
+                    density=part.density, snapped=part.snapped, _labels_flat=part._labels_flat,
+                    _dist_flat=part._dist_flat)
+                return p.centroids
+
+            out[threads] = timed({"m": moments}, repeats)["m"]
+        rows.append({"case": "moments (area, mass, centroids, cost), 1024x1024, 64 sites",
+                     "one_core_s": out[1], "two_cores_s": out[2], "speedup": out[1] / out[2]})
+    finally:
+        config.THREADS = saved
+        gridcov._parallel._pool = None
+    # several maps at once: kernels release the GIL, so two threads run two partitions
+    other = synthetic_map("random", 1024)
+    other, other_sites = sites_on(other, 64)
+
+    def sequential():
+        gridcov.geodesic_voronoi(grid, sites)
+        gridcov.geodesic_voronoi(other, other_sites)
+
+    def concurrent():
+        t = threading.Thread(target=gridcov.geodesic_voronoi, args=(other, other_sites))
+        t.start()
+        gridcov.geodesic_voronoi(grid, sites)
+        t.join()
+
+    t = timed({"sequential": sequential, "concurrent": concurrent}, repeats)
+    rows.append({"case": "two maps at once (office + random, 1024x1024, 64 sites each)",
+                 "one_core_s": t["sequential"], "two_cores_s": t["concurrent"],
+                 "speedup": t["sequential"] / t["concurrent"]})
+    return rows
+
+
+# -- compile and cache ---------------------------------------------------------------------
+_PROBE = """
+import time, sys
+t0 = time.perf_counter()
+import gridcov
+t1 = time.perf_counter()
+grid = gridcov.synthetic.office(12.8, 12.8)
+sites = gridcov.start_positions(grid, 8, "random")
+t2 = time.perf_counter()
+gridcov.geodesic_voronoi(grid, sites).centroids
+gridcov.geodesic_voronoi(grid, sites, method="fmm").centroids
+team = gridcov.Coverage(grid, sites, max_speed=1.0)
+team.step(); team.step()
+t3 = time.perf_counter()
+gridcov.geodesic_voronoi(grid, sites).centroids
+gridcov.geodesic_voronoi(grid, sites, method="fmm").centroids
+team.step(); team.step()
+t4 = time.perf_counter()
+print(t1 - t0, t3 - t2, t4 - t3)
+"""
+
+
+def section_compile(quick: bool, repeats: int) -> list:
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+        first = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, check=True)
+        second = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, check=True)
+    imp1, cold, warm1 = map(float, first.stdout.split())
+    imp2, cached, warm2 = map(float, second.stdout.split())
+    return [{"case": "first partition (both engines) + two controller steps, small map",
+             "compile_s": cold - warm1, "cache_load_s": cached - warm2, "import_s": imp2,
+             "warm_s": warm2}]
+
+
+# -- memory ----------------------------------------------------------------------------------
+_MEMORY = """
+import sys, gridcov, numpy as np
+def hwm():
+    for line in open('/proc/self/status'):
+        if line.startswith('VmHWM'):
+            return int(line.split()[1]) * 1024
+n, method = int(sys.argv[1]), sys.argv[2]
+grid = gridcov.synthetic.office(n * 0.05, n * 0.05)
+sites = gridcov.start_positions(grid, 64, "random")
+gridcov.geodesic_voronoi(gridcov.synthetic.office(3.2, 3.2), [[1.0, 1.0]], method=method)
+gridcov.density.uniform(grid)
+grid.components()
+before = hwm()
+part = gridcov.geodesic_voronoi(grid, sites, method=method)
+part.centroids
+print(before, hwm(), n * n)
+"""
+
+
+def section_memory(quick: bool, repeats: int) -> list:
+    rows = []
+    for n in (1024, 2048) if quick else (1024, 2048, 4096):
+        for method in ("dijkstra", "fmm"):
+            out = subprocess.run([sys.executable, "-c", _MEMORY, str(n), method], capture_output=True,
+                                 text=True, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+            before, after, cells = map(int, out.stdout.split())
+            rows.append({"case": f"office {n}x{n}, 64 sites, {method}", "peak_extra_bytes": after - before,
+                         "bytes_per_cell": (after - before) / cells})
+    return rows
+
+
+# -- scaling ---------------------------------------------------------------------------------
+def section_scaling(partition_rows: list) -> list:
+    rows = []
+    by_size = [r for r in partition_rows if r["case"].startswith("office") and r["sites"] == 64]
+    by_sites = [r for r in partition_rows if r["case"] == "office 1024x1024"]
+    for engine in ("gridcov_dijkstra_s", "gridcov_fmm_s"):
+        if len(by_size) >= 2:
+            x = np.log([r["free_cells"] for r in by_size])
+            y = np.log([r[engine] for r in by_size])
+            rows.append({"case": f"{engine[:-2]}: time vs free cells (office, 64 sites)",
+                         "exponent": float(np.polyfit(x, y, 1)[0]),
+                         "points": [(r["free_cells"], r[engine]) for r in by_size]})
+        if len(by_sites) >= 2:
+            x = np.log([r["sites"] for r in by_sites])
+            y = np.log([r[engine] for r in by_sites])
+            rows.append({"case": f"{engine[:-2]}: time vs sites (office 1024x1024)",
+                         "exponent": float(np.polyfit(x, y, 1)[0]),
+                         "points": [(r["sites"], r[engine]) for r in by_sites]})
+    return rows
+
+
+def write(results: dict, out: Path) -> None:
+    from gridcov._atomic import write_text
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "results.json", json.dumps(results, indent=2, default=float), overwrite=True)
+    write_text(out / "results.md", to_markdown(results), overwrite=True)
+
+
+def to_markdown(results: dict) -> str:
+    lines = [f"# gridcov benchmarks", "", f"{results['machine']}", ""]
+    for section, rows in results["sections"].items():
+        if not rows:
+            continue
+        lines += [f"## {section}", ""]
+        keys = [k for k in rows[0] if k != "points"]
+        for r in rows[1:]:
+            keys += [k for k in r if k not in keys and k != "points"]
+        lines.append("| " + " | ".join(keys) + " |")
+        lines.append("|" + "---|" * len(keys))
+        for r in rows:
+            lines.append("| " + " | ".join(_fmt(r.get(k)) for k in keys) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+            return f"{v:.3g}"
+        return f"{v:.4g}"
+    return str(v)

@@ -1,10 +1,16 @@
 import json
+import subprocess
+import sys
 
+import numpy as np
 import pytest
+from PIL import Image
 
+import gridcov
 from gridcov.cli import main
 
-from conftest import MAPS
+from conftest import MAPS, ROOT
+from worlds import u_world
 
 
 def test_info_prints_summary(capsys):
@@ -32,3 +38,245 @@ def test_errors_exit_2_with_one_line(capsys, argv, message):
     captured = capsys.readouterr()
     assert captured.err.strip() == message
     assert "Traceback" not in captured.err
+
+
+# -- gridcov run ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def u_map(tmp_path_factory):
+    return u_world(tmp_path_factory.mktemp("maps"))
+
+
+def run_cli(argv, capsys):
+    status = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    return status, captured
+
+
+def test_run_a_map_with_options(u_map, tmp_path, capsys):
+    out = tmp_path / "run"
+    status, captured = run_cli(["run", u_map, "--robots", 4, "--iterations", 6, "--max-speed", 0.5,
+                                "--method", "fmm", "--snapshots", "2,4", "--no-animation", "--out", out], capsys)
+    assert status == 0
+    assert captured.out.startswith(f"{out}: 4 robots, ")
+    assert "gridcov run: step 1/6" in captured.err           # progress unless --quiet
+    summary = json.loads((out / "summary.json").read_text())
+    s = summary["scenario"]
+    assert (s["robots"]["count"], s["motion"]["iterations"], s["motion"]["max_speed"], s["motion"]["method"]) == \
+        (4, 6, 0.5, "fmm")
+    assert s["map"]["path"] == str(u_map.resolve()) and s["density"] == {"kind": "uniform"}
+    assert summary["command"] == ["gridcov", "run", str(u_map), "--robots", "4", "--iterations", "6",
+                                  "--max-speed", "0.5", "--method", "fmm", "--snapshots", "2,4",
+                                  "--no-animation", "--out", str(out)]
+    with np.load(out / "run.npz") as z:
+        assert z["positions"].shape[1:] == (4, 2)
+        assert np.hypot(*np.diff(z["positions"], axis=0).T).max() <= 0.5 + 1e-9
+    assert (out / "snapshot_t2s.png").exists() and (out / "snapshot_t4s.png").exists()
+    assert not (out / "animation.gif").exists()
+
+
+def test_run_a_scenario_with_overrides_and_quiet(u_map, tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'name = "u test"\n[map]\npath = "{u_map}"\n[robots]\ncount = 7\nstart = "corner"\n'
+                        f'[motion]\niterations = 4\n[output]\ndir = "out"\nanimation = false\n')
+    status, captured = run_cli(["run", scenario, "--robots", 3, "--quiet"], capsys)
+    assert status == 0 and captured.out == "" and captured.err == ""
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())   # [output] dir, beside the file
+    assert summary["scenario"]["robots"] == {"count": 3, "start": "corner", "seed": 0, "snap": False}
+    assert summary["name"] == "u test" and summary["steps"] <= 4
+
+
+def test_run_density_image(u_map, tmp_path, capsys):
+    image = tmp_path / "hot.png"
+    pixels = np.zeros((25, 50), np.uint8)
+    pixels[:, 40:] = 255                               # the right arm only, at half the map's size
+    Image.fromarray(pixels).save(image)
+    status, _ = run_cli(["run", u_map, "--robots", 3, "--iterations", 2, "--density", image, "--no-animation",
+                         "-q", "--out", tmp_path / "run"], capsys)
+    assert status == 0
+    with np.load(tmp_path / "run" / "density.npz") as z:
+        phi = z["density"]
+    grid = gridcov.load_map(u_map).largest_component()
+    np.testing.assert_array_equal(phi, gridcov.density.from_image(grid, image, resize=True))
+    assert phi[:, :78].max() == 0 and phi[:, 82:].min() >= 0 and phi[grid.free[:, 82:].nonzero()[0], 82].all()
+
+
+def test_run_refuses_an_existing_folder_and_resume_continues(u_map, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "run"
+    argv = ["run", u_map, "--robots", 3, "--iterations", 8, "--no-animation", "-q", "--out", out]
+    calls = {"n": 0}
+    real_step = gridcov.Coverage.step
+
+    def step_then_interrupt(self):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return real_step(self)
+
+    monkeypatch.setattr(gridcov.Coverage, "step", step_then_interrupt)
+    status, captured = run_cli(argv, capsys)
+    assert status == 130
+    assert captured.err == (f"gridcov run: interrupted by Ctrl-C after 3 steps; partial results in {out}; "
+                            f"continue with: gridcov run --resume --out {out}\n")
+    monkeypatch.setattr(gridcov.Coverage, "step", real_step)
+    status, captured = run_cli(argv, capsys)
+    assert status == 2
+    assert captured.err == (f"gridcov: error: {out}: output folder exists; pass overwrite=True (CLI: --overwrite) "
+                            f"to replace it, or resume=True (CLI: --resume) to continue it\n")
+    status, _ = run_cli(argv + ["--resume"], capsys)        # the same command with --resume
+    assert status == 0
+    assert json.loads((out / "summary.json").read_text())["status"] == "complete"
+    status, captured = run_cli(["run", "--resume", "--out", out], capsys)
+    assert status == 2 and "the run is complete; nothing to resume" in captured.err
+    status, _ = run_cli(argv + ["--overwrite"], capsys)
+    assert status == 0
+
+
+def test_resume_with_other_inputs_is_refused(u_map, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "run"
+    monkeypatch.setattr(gridcov.Coverage, "step", lambda self: (_ for _ in ()).throw(KeyboardInterrupt))
+    status, _ = run_cli(["run", u_map, "--robots", 3, "--no-animation", "-q", "--out", out], capsys)
+    assert status == 130
+    monkeypatch.undo()
+    status, captured = run_cli(["run", u_map, "--robots", 4, "--resume", "-q", "--out", out], capsys)
+    assert status == 2
+    assert captured.err.strip() == (f"gridcov: error: {out}: cannot resume with other inputs: [robots] count is 4 "
+                                    f"here but 3 in the run; drop the option or start a new run")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "{map}", "--robots", "0"], "gridcov run: error: Invalid value for '--robots' / '-n': expected an integer >= 1, got 0"),
+    (["run", "{map}", "--robots", "many"], "gridcov run: error: Invalid value for '--robots' / '-n': 'many' is not a valid integer."),
+    (["run", "{map}", "--max-speed", "fast"],
+     "gridcov run: error: Invalid value for '--max-speed': expected a number > 0 or \"unlimited\", got 'fast'"),
+    (["run", "{map}", "--dt", "-1"], "gridcov run: error: Invalid value for '--dt': expected a number > 0, got -1.0"),
+    (["run", "{map}", "--snapshots", "3,x"],
+     "gridcov run: error: Invalid value for '--snapshots': expected times in seconds separated by commas, "
+     "e.g. 3,6,15,30; got '3,x'"),
+    (["run", "{map}", "--snapshots", "1.5", "--dt", "1"],
+     "gridcov: error: command line: [output] snapshots: 1.5 s is not a whole number of steps of dt = 1 s"),
+    (["run", "{map}", "--start", "middle"],
+     "gridcov run: error: Invalid value for '--start': 'middle' is not one of " + ", ".join(
+         f"'{m}'" for m in gridcov.coverage.START_MODES) + "."),
+    (["run", "{map}", "--density", "nope.png"],
+     "gridcov run: error: Invalid value for '--density': expected \"uniform\" or an image file, got 'nope.png' (no such file)"),
+    (["run", "{map}", "--robots", "100000"],
+     "gridcov: error: command line: [robots] count: expected at most 3742 (the free cells of the largest component), got 100000"),
+    (["run", "nope.yaml"], "gridcov: error: nope.yaml: no such map file"),
+    (["run", "nope.toml"], "gridcov: error: nope.toml: no such scenario file"),
+    (["run"], "gridcov run: error: Missing argument 'MAP|SCENARIO' (or --resume --out DIR to continue a run)."),
+    (["run", "--resume"], "gridcov run: error: --resume needs --out DIR (the run folder), or the MAP|SCENARIO it ran"),
+    (["run", "--resume", "--robots", "3", "--out", "x"],
+     "gridcov run: error: --resume without MAP|SCENARIO continues with the run's own inputs; leave out the other options"),
+    (["run", "{map}", "--resume", "--overwrite"],
+     "gridcov run: error: --resume continues a run and --overwrite replaces it; give one of them"),
+    (["run", "--resume", "--out", "nowhere"], "gridcov: error: nowhere: no such run folder"),
+    (["partition", "{map}"], "gridcov partition: error: Missing option '--sites'."),
+    (["render", "nowhere"], "gridcov: error: nowhere: no such run folder"),
+])
+def test_run_errors_exit_2_with_one_line(u_map, tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    status, captured = run_cli([a.format(map=u_map) for a in argv], capsys)
+    assert status == 2
+    assert captured.err.strip() == message
+    assert not (tmp_path / "runs").exists()
+
+
+def test_unknown_option_exits_2_naming_it(u_map, capsys):
+    status, captured = run_cli(["run", u_map, "--robot", "3"], capsys)
+    assert status == 2 and captured.err.startswith("gridcov run: error: No such option '--robot'.")
+    assert captured.err.count("\n") == 1
+
+
+def test_bad_scenario_key_exits_2_naming_it(u_map, tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(f'[map]\npath = "{u_map}"\n[motion]\nmax_speed = "fast"\n')
+    status, captured = run_cli(["run", path], capsys)
+    assert status == 2
+    assert captured.err == f"gridcov: error: {path}: [motion] max_speed: expected a number > 0 or \"unlimited\", got 'fast'\n"
+
+
+@pytest.mark.parametrize("command", ["run", "partition", "info", "render", None])
+def test_every_command_has_help_with_an_example(command, capsys):
+    status, captured = run_cli([command, "--help"] if command else ["--help"], capsys)
+    assert status == 0
+    assert "Example" in captured.out and "gridcov " in captured.out.split("Example", 1)[1]
+
+
+def test_python_dash_m_gridcov():
+    done = subprocess.run([sys.executable, "-m", "gridcov", "--version"], capture_output=True, text=True,
+                          cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=120)
+    assert done.returncode == 0 and done.stdout.startswith("gridcov, version ")
+
+
+# -- gridcov partition ------------------------------------------------------------------------
+SITES = [(1.0, 1.0), (8.5, 4.0), (5.0, 0.6)]
+
+
+@pytest.mark.parametrize("form", ["csv", "json-list", "json-objects"])
+def test_partition_writes_image_and_labels(u_map, tmp_path, capsys, form):
+    if form == "csv":
+        sites = tmp_path / "sites.csv"
+        sites.write_text("robot,x,y\n" + "".join(f"{i},{x},{y}\n" for i, (x, y) in enumerate(SITES)))
+    else:
+        sites = tmp_path / "sites.json"
+        items = [list(p) for p in SITES] if form == "json-list" else [{"x": x, "y": y} for x, y in SITES]
+        sites.write_text(json.dumps(items if form == "json-list" else {"sites": items}))
+    status, captured = run_cli(["partition", u_map, "--sites", sites, "--method", "fmm", "--out", tmp_path], capsys)
+    assert status == 0 and "3 cells" in captured.out
+    grid = gridcov.load_map(u_map)
+    expected = gridcov.geodesic_voronoi(grid, SITES, method="fmm")
+    with np.load(tmp_path / "partition.npz") as z:
+        np.testing.assert_array_equal(z["labels"], expected.labels)
+        np.testing.assert_array_equal(z["distance"], expected.distance)
+        np.testing.assert_array_equal(z["mass"], expected.mass)
+        np.testing.assert_array_equal(z["sites"], np.array(SITES))
+    with Image.open(tmp_path / "partition.png") as im:
+        assert im.format == "PNG"
+    status, captured = run_cli(["partition", u_map, "--sites", sites, "--out", tmp_path], capsys)
+    assert status == 2 and "partition.png: output file exists" in captured.err
+
+
+@pytest.mark.parametrize("text, name, message", [
+    ("x,y\n1,abc\n", "s.csv", "s.csv: line 2: y: expected a finite number of metres, got 'abc'"),
+    ("a,b\n1,2\n", "s.csv", "s.csv: line 1: expected a header with columns x and y, got 'a,b'"),
+    ("x,y\n", "s.csv", "s.csv: no sites below the header"),
+    ("[[1, 2], [3]]", "s.json", "s.json: sites[1]: expected [x, y] or {\"x\": .., \"y\": ..}, got [3]"),
+    ("{\"robots\": []}", "s.json", "s.json: expected a list of sites or an object with key \"sites\""),
+    ("[[5, 4]]", "s.json", "sites[0] at (5, 4) m lies on an obstacle (cell (9, 50)); pass --snap to move it to the nearest free cell"),
+])
+def test_partition_site_errors(u_map, tmp_path, capsys, monkeypatch, text, name, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / name).write_text(text)
+    status, captured = run_cli(["partition", u_map, "--sites", name], capsys)
+    assert status == 2
+    assert captured.err.strip() == f"gridcov: error: {message}"
+    assert not (tmp_path / "partition.png").exists()
+
+
+def test_partition_snap_warns_in_one_line(u_map, tmp_path, capsys):
+    (tmp_path / "s.json").write_text("[[5, 4], [1, 1]]")
+    status, captured = run_cli(["partition", u_map, "--sites", tmp_path / "s.json", "--snap", "--out", tmp_path],
+                               capsys)
+    assert status == 0
+    assert captured.err.startswith("gridcov: warning: sites: moved 1 site(s) to the nearest free cell: 0 -> (")
+    assert captured.err.count("\n") == 1
+
+
+# -- gridcov render -----------------------------------------------------------------------------
+def test_render_redraws_a_run(u_map, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert run_cli(["run", u_map, "--robots", 3, "--iterations", 3, "--no-animation", "-q", "--out", out], capsys)[0] == 0
+    before = (out / "partition.png").read_bytes()
+    (out / "partition.png").unlink()
+    status, captured = run_cli(["render", out, "--snapshots", "1,2"], capsys)
+    assert status == 0 and "partition.png" in captured.out
+    assert (out / "partition.png").read_bytes() == before
+    assert (out / "snapshot_t1s.png").exists() and (out / "snapshot_t2s.png").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert "snapshot_t1s.png" in summary["files"] and summary["scenario"]["output"]["snapshots"] == [1.0, 2.0]
+    status, _ = run_cli(["render", out, "--out", tmp_path / "figs", "--animation", "-q"], capsys)
+    assert status == 0 and (tmp_path / "figs" / "animation.gif").exists()
+    status, captured = run_cli(["render", out, "--out", tmp_path / "figs", "-q"], capsys)
+    assert status == 2 and "output folder exists" in captured.err

@@ -1,16 +1,23 @@
 """The ``gridcov`` command line: a thin layer over the API.
 
-Every user error ends in one line on stderr and exit status 2, never a traceback.
+One module per subcommand; options shared by several are defined once in
+:mod:`gridcov.cli.options`. Every user error ends in one line on stderr and exit
+status 2, never a traceback. A run interrupted by Ctrl-C or SIGTERM exits 130 or 143
+after saving what it computed.
 """
 
 from __future__ import annotations
 
 import sys
+import warnings
 
 import click
 
 from ..errors import GridcovError
 from .info import info
+from .partition import partition
+from .render import render
+from .run import run
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -19,34 +26,46 @@ def cli():
     """Geodesic multi-robot coverage control on occupancy-grid maps.
 
     \b
-    Example:
+    Examples:
       gridcov info maps/ros/willow_2010/willow-2010-02-18-0.10.yaml
+      gridcov run maps/ros/willow_2010/willow-2010-02-18-0.10.yaml --robots 12 --out runs/willow
+      gridcov run examples/paper_experiment.toml
     """
 
 
-cli.add_command(info)
+for command in (run, partition, info, render):
+    cli.add_command(command)
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    click.echo(f"gridcov: warning: {message}", err=True)
 
 
 def main(argv=None) -> int:
     """Entry point of the console script; returns the exit status."""
-    try:
-        cli.main(args=argv, prog_name="gridcov", standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
-    except click.exceptions.Abort:
-        click.echo("gridcov: interrupted", err=True)
-        return 130
-    except click.UsageError as exc:
-        name = exc.ctx.command_path if exc.ctx is not None else "gridcov"
-        click.echo(f"{name}: error: {exc.format_message()}", err=True)
-        return 2
-    except click.ClickException as exc:
-        click.echo(f"gridcov: error: {exc.format_message()}", err=True)
-        return 2
-    except GridcovError as exc:
-        click.echo(f"gridcov: error: {exc}", err=True)
-        return 2
-    return 0
+    argv = list(sys.argv[1:] if argv is None else argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = _one_line_warning
+        try:
+            # without standalone mode click returns ctx.exit()'s status (commands return None)
+            status = cli.main(args=argv, prog_name="gridcov", standalone_mode=False, obj={"argv": argv})
+        except click.exceptions.Exit as exc:
+            return exc.exit_code
+        except click.exceptions.Abort:
+            click.echo("gridcov: interrupted", err=True)
+            return 130
+        except click.UsageError as exc:
+            name = exc.ctx.command_path if exc.ctx is not None else "gridcov"
+            click.echo(f"{name}: error: {exc.format_message()}", err=True)
+            return 2
+        except click.ClickException as exc:
+            click.echo(f"gridcov: error: {exc.format_message()}", err=True)
+            return 2
+        except GridcovError as exc:
+            click.echo(f"gridcov: error: {exc}", err=True)
+            return 2
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

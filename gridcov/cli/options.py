@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import sys
+import time
 
 import click
 
 from ..maps import load_map
+from ..scenario import check_value
 
 map_argument = click.argument("map_path", metavar="MAP", type=click.Path(dir_okay=False))
 
@@ -30,3 +33,67 @@ def open_map(path: str, kwargs: dict):
     return load_map(path, **{k: v for k, v in overrides.items() if v is not None})
 
 
+def checked(section: str, key: str):
+    """An option callback that checks a value as a scenario file's ``[section] key`` is
+    checked, and names the option when it is wrong."""
+    def callback(ctx, param, value):
+        if value is None:
+            return None
+        try:
+            return check_value(section, key, value)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+    return callback
+
+
+def parse_times(ctx, param, value):
+    """``3,6,15,30`` -> (3.0, 6.0, 15.0, 30.0)."""
+    if value is None:
+        return None
+    try:
+        times = [float(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected times in seconds separated by commas, e.g. 3,6,15,30; "
+                                 f"got {value!r}", ctx=ctx, param=param) from None
+    try:
+        return check_value("output", "snapshots", times)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+
+
+overwrite_option = click.option("--overwrite", is_flag=True,
+                                help="Replace existing outputs (never anything gridcov did not write).")
+quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+
+
+class ProgressLine:
+    """A progress line on stderr: rewritten in place on a terminal, a line per tenth of
+    the work otherwise (logs)."""
+
+    def __init__(self, label: str, stream=None):
+        self.label = label
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.event = None
+        self.open = False
+
+    def __call__(self, event: str, done: int, total: int, detail: str) -> None:
+        if event != self.event:
+            self.finish()
+            self.event = event
+        what = "step" if event == "step" else "drawing"
+        text = f"{self.label}: {what} {done}/{total}  {detail}  {time.perf_counter() - self.t0:.1f} s"
+        if self.tty:
+            self.stream.write("\r" + text.ljust(78)[:200])
+            self.stream.flush()
+            self.open = True
+        elif done == 1 or done == total or done % max(1, total // 10) == 0:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+
+    def finish(self) -> None:
+        if self.open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.open = False

@@ -1,0 +1,152 @@
+"""``gridcov partition MAP --sites FILE``: the geodesic Voronoi partition of given sites."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+import click
+import numpy as np
+
+from .. import density as densities
+from .._atomic import atomic_path, refuse_existing
+from ..errors import InputError, SiteError, describe
+from ..partition import METHODS, geodesic_voronoi
+from .options import map_argument, map_options, open_map, overwrite_option
+
+
+def read_sites(path) -> np.ndarray:
+    """(N, 2) sites in metres from a CSV with columns x and y (others ignored) or JSON:
+    a list of [x, y] or {"x": .., "y": ..}, or {"sites": that list}."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such sites file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: expected a CSV or JSON text file of sites") from None
+    if path.suffix.lower() == ".json":
+        return _sites_from_json(path, text)
+    return _sites_from_csv(path, text)
+
+
+def _number(value, where: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise InputError(f"{where}: expected a finite number of metres, got {describe(value)}")
+    return number
+
+
+def _sites_from_csv(path: Path, text: str) -> np.ndarray:
+    rows = list(csv.reader(io.StringIO(text)))
+    rows = [r for r in rows if any(cell.strip() for cell in r)]
+    if not rows:
+        raise InputError(f"{path}: no sites (expected a header x,y and one site per line)")
+    header = [h.strip().lower() for h in rows[0]]
+    if "x" not in header or "y" not in header:
+        raise InputError(f"{path}: line 1: expected a header with columns x and y, got {','.join(rows[0])!r}")
+    ix, iy = header.index("x"), header.index("y")
+    sites = []
+    for line, row in enumerate(rows[1:], start=2):
+        if len(row) <= max(ix, iy):
+            raise InputError(f"{path}: line {line}: expected values in columns x and y, got {','.join(row)!r}")
+        sites.append((_number(row[ix].strip(), f"{path}: line {line}: x"),
+                      _number(row[iy].strip(), f"{path}: line {line}: y")))
+    if not sites:
+        raise InputError(f"{path}: no sites below the header")
+    return np.array(sites)
+
+
+def _sites_from_json(path: Path, text: str) -> np.ndarray:
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    if isinstance(data, dict):
+        if "sites" not in data:
+            raise InputError(f"{path}: expected a list of sites or an object with key \"sites\"")
+        data = data["sites"]
+    if not isinstance(data, list) or not data:
+        raise InputError(f"{path}: expected a non-empty list of sites [x, y] or {{\"x\": .., \"y\": ..}}")
+    sites = []
+    for k, item in enumerate(data):
+        where = f"{path}: sites[{k}]"
+        if isinstance(item, dict) and "x" in item and "y" in item:
+            sites.append((_number(item["x"], f"{where}.x"), _number(item["y"], f"{where}.y")))
+        elif isinstance(item, list) and len(item) == 2:
+            sites.append((_number(item[0], f"{where}[0]"), _number(item[1], f"{where}[1]")))
+        else:
+            raise InputError(f"{where}: expected [x, y] or {{\"x\": .., \"y\": ..}}, got {describe(item)}")
+    return np.array(sites)
+
+
+def _density(ctx, param, value):
+    if value is None or value == "uniform":
+        return None
+    if not Path(value).is_file():
+        raise click.BadParameter(f"expected \"uniform\" or an image file, got {value!r} (no such file)",
+                                 ctx=ctx, param=param)
+    return Path(value)
+
+
+@click.command()
+@map_argument
+@click.option("--sites", "sites_path", required=True, type=click.Path(dir_okay=False),
+              help="CSV with columns x,y or JSON list of [x, y], in metres.")
+@click.option("--method", type=click.Choice(METHODS), default="dijkstra", show_default=True,
+              help="Exact grid Dijkstra or fast marching.")
+@click.option("--density", callback=_density, metavar="uniform|IMAGE",
+              help="Density for masses and centroids: uniform (default) or an image over the map's extent.")
+@click.option("--snap", is_flag=True, help="Move sites on obstacles or off the map to the nearest free cell.")
+@click.option("--out", "-o", "out", type=click.Path(file_okay=False), default=".", show_default=True,
+              help="Folder for partition.png and partition.npz.")
+@click.option("--dpi", type=click.IntRange(min=20), default=150, show_default=True, help="Image resolution.")
+@overwrite_option
+@map_options
+def partition(map_path, sites_path, method, density, snap, out, dpi, overwrite, **map_kwargs):
+    """Partition MAP among the sites in FILE along free paths and write partition.png (cells
+    in colours, sites as dots, centroids as plus signs) and partition.npz (labels, distance,
+    sites, area, mass, centroids, cell_cost, neighbors).
+
+    \b
+    Example:
+      gridcov partition maps/office.yaml --sites sites.csv --out runs/office
+    where sites.csv holds
+      x,y
+      2.5,3.0
+      14.0,8.5
+    """
+    from ..render import map_figure, save_figure
+
+    out = Path(out)
+    targets = out / "partition.png", out / "partition.npz"
+    for target in targets:
+        refuse_existing(target, overwrite)
+    grid = open_map(map_path, map_kwargs)
+    sites = read_sites(sites_path)
+    phi = None if density is None else densities.from_image(grid, density, resize=True)
+    try:
+        part = geodesic_voronoi(grid, sites, method=method, density=phi, snap=snap)
+    except SiteError as exc:
+        raise SiteError(str(exc).replace("pass snap=True", "pass --snap")) from None
+    fig, (artist,) = map_figure(grid, part.n_sites, dpi=dpi)
+    if phi is not None:
+        artist.show_density(phi)
+    artist.update(part.labels, part.sites, part.centroids)
+    artist.ax.set_title(f"{Path(map_path).name}: {part.n_sites} sites, {method}, H = {part.cost:.4g}", fontsize=9)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, labels=part.labels, distance=part.distance, sites=part.sites,
+                        site_cells=part.site_cells, area=part.area, mass=part.mass,
+                        centroids=part.centroids, cell_cost=part.cell_cost, neighbors=part.neighbors,
+                        resolution=np.float64(grid.resolution), origin=np.array(grid.origin))
+    save_figure(fig, targets[0], overwrite=overwrite)
+    with atomic_path(targets[1], overwrite=overwrite) as tmp:
+        tmp.write_bytes(buf.getvalue())
+    click.echo(f"{targets[0]}, {targets[1]}: {part.n_sites} cells, H = {part.cost:.6g}, "
+               f"unreachable {100 * part.unreachable_fraction:.1f} % of free cells")

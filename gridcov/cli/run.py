@@ -1,0 +1,148 @@
+"""``gridcov run MAP|SCENARIO``: run coverage and write a folder of pictures, animation and data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..coverage import CENTROID_LAWS, START_MODES
+from ..errors import MapFileError
+from ..partition import METHODS
+from ..runner import RunInterrupted, output_dir, resume_run, run_scenario
+from ..scenario import UNLIMITED, Scenario, load_scenario
+from .options import ProgressLine, checked, map_options, overwrite_option, parse_times, quiet_option
+
+# option name -> scenario key it overrides
+OVERRIDES = {
+    "resolution": "map.resolution", "unknown": "map.unknown", "negate": "map.negate",
+    "largest_component": "map.largest_component", "robots": "robots.count", "start": "robots.start",
+    "seed": "robots.seed", "method": "motion.method", "centroid": "motion.centroid",
+    "max_speed": "motion.max_speed", "dt": "motion.dt", "iterations": "motion.iterations",
+    "tol": "motion.tol", "snapshots": "output.snapshots", "animation": "output.animation",
+    "fps": "output.fps",
+}
+
+
+def _max_speed(ctx, param, value):
+    """A number, or "unlimited" kept as the word (None would mean: not given)."""
+    if value is None or value == UNLIMITED:
+        return value
+    try:
+        number = float(value)
+    except ValueError:
+        number = value
+    return checked("motion", "max_speed")(ctx, param, number)
+
+
+def _density(ctx, param, value):
+    if value is None:
+        return None
+    if value == "uniform":
+        return {"kind": "uniform"}
+    if not Path(value).is_file():
+        raise click.BadParameter(f"expected \"uniform\" or an image file, got {value!r} (no such file)",
+                                 ctx=ctx, param=param)
+    return {"kind": "image", "image": str(Path(value).resolve()), "resize": True}
+
+
+@click.command()
+@click.argument("source", metavar="MAP|SCENARIO", required=False, type=click.Path(dir_okay=False))
+@click.option("--out", "-o", "out", type=click.Path(file_okay=False),
+              help="Output folder (default: [output] dir of the scenario, else runs/NAME).")
+@overwrite_option
+@click.option("--resume", is_flag=True, help="Continue the partial run in the output folder.")
+@quiet_option
+@click.option("--robots", "-n", type=int, callback=checked("robots", "count"),
+              help="Number of robots (default 16).")
+@click.option("--start", type=click.Choice(START_MODES), default=None, help="Start mode (default random).")
+@click.option("--seed", type=int, callback=checked("robots", "seed"), help="Seed of the random start (default 0).")
+@click.option("--method", type=click.Choice(METHODS), default=None,
+              help="Geodesic distances: exact grid Dijkstra or fast marching (default dijkstra).")
+@click.option("--centroid", type=click.Choice(CENTROID_LAWS), default=None,
+              help="Goal law (default projected).")
+@click.option("--max-speed", callback=_max_speed, metavar="M/S",
+              help='Metres per second, or "unlimited" to jump to the goal (default 1).')
+@click.option("--dt", type=float, callback=checked("motion", "dt"), help="Seconds per step (default 1).")
+@click.option("--iterations", type=int, callback=checked("motion", "iterations"),
+              help="Most steps (default 300).")
+@click.option("--tol", type=float, callback=checked("motion", "tol"),
+              help="Settled when no robot moves more than this, metres (default 0.01).")
+@click.option("--density", callback=_density, metavar="uniform|IMAGE",
+              help="Uniform, or an image over the map's extent (brighter is denser); Gaussians in a scenario.")
+@click.option("--snapshots", callback=parse_times, metavar="T1,T2,...",
+              help="Also draw the partition at these times in seconds, e.g. 3,6,15,30.")
+@click.option("--animation/--no-animation", default=None, help="Write the GIF (and MP4) (default on).")
+@click.option("--fps", type=float, callback=checked("output", "fps"), help="Animation frames per second (default 10).")
+@click.option("--largest-component/--all-components", default=None,
+              help="Keep only the largest free component of the map (default) or all of it.")
+@map_options
+@click.pass_context
+def run(ctx, source, out, overwrite, resume, quiet, density, **options):
+    """Run coverage on MAP (a map file) or SCENARIO (a .toml file) and write a folder with
+    the final partition, snapshots, an animation, a cost plot, positions, labels and
+    summary.json. Options override the scenario file.
+
+    Defaults for a bare map: 16 robots from a random start (seed 0), uniform density,
+    Dijkstra cells, projected centroids, 1 m/s, 1 s steps, at most 300 steps, settled
+    when no robot moves 1 cm for 3 steps, only the largest free component.
+
+    \b
+    Examples:
+      gridcov run maps/ros/willow_2010/willow-2010-02-18-0.10.yaml --robots 12 --out runs/willow
+      gridcov run examples/paper_experiment.toml
+      gridcov run examples/paper_experiment.toml --robots 30 --out runs/paper30
+      gridcov run --resume --out runs/willow
+    """
+    overrides = {OVERRIDES[k]: v for k, v in options.items() if k in OVERRIDES}
+    if density is not None:
+        overrides["density"] = density
+    progress = None if quiet else ProgressLine("gridcov run")
+    command = ["gridcov", *(ctx.find_root().obj or {}).get("argv", [])]
+    if resume and overwrite:
+        raise click.UsageError("--resume continues a run and --overwrite replaces it; give one of them")
+    scenario = None
+    if source is not None:
+        scenario = _scenario(source, overrides)
+    elif not resume:
+        raise click.UsageError("Missing argument 'MAP|SCENARIO' (or --resume --out DIR to continue a run).")
+    elif any(v is not None for v in overrides.values()):
+        raise click.UsageError("--resume without MAP|SCENARIO continues with the run's own inputs; "
+                               "leave out the other options")
+    elif out is None:
+        raise click.UsageError("--resume needs --out DIR (the run folder), or the MAP|SCENARIO it ran")
+    try:
+        if resume:
+            result = resume_run(out if out is not None else output_dir(scenario), scenario=scenario,
+                                progress=progress, catch_sigterm=True, command=command)
+        else:
+            result = run_scenario(scenario, out, overwrite=overwrite, progress=progress, catch_sigterm=True,
+                                  command=command, source=_source_name(source))
+    except RunInterrupted as exc:
+        if progress is not None:
+            progress.finish()
+        click.echo(f"gridcov run: {exc}", err=True)
+        ctx.exit(exc.exit_code)
+    if progress is not None:
+        progress.finish()
+    if not quiet:
+        s = result.summary
+        state = f"settled after {s['converged_step']} steps" if s["converged"] else f"stopped after {s['steps']} steps"
+        click.echo(f"{result.out_dir}: {len(result.coverage.positions[0])} robots, {state}, "
+                   f"H {s['initial_cost']:.4g} -> {s['final_cost']:.4g}; "
+                   f"{len(s['files'])} files in {s['timings']['total_s']:.1f} s")
+
+
+def _source_name(source: str) -> str:
+    return source if source.lower().endswith(".toml") else "command line"
+
+
+def _scenario(source: str, overrides: dict) -> Scenario:
+    path = Path(source)
+    if path.suffix.lower() == ".toml":
+        scenario = load_scenario(path)
+    else:
+        if not path.exists():
+            raise MapFileError(f"{source}: no such map file")
+        scenario = Scenario.from_dict({"map": {"path": source}, "name": path.stem}, source="command line")
+    return scenario.with_overrides(overrides, source="command line")

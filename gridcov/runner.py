@@ -1,0 +1,816 @@
+"""Run one scenario and write its output folder; resume a partial run; redraw a saved run.
+
+This is what ``gridcov run`` and ``gridcov render`` call, and what a sweep calls per
+scenario::
+
+    from gridcov.runner import run_scenario
+    from gridcov.scenario import load_scenario
+
+    result = run_scenario(load_scenario("examples/paper_experiment.toml"), "runs/paper")
+    result.coverage.cost[-1], result.summary["converged_step"]
+
+The output folder (see ``FILES``) holds the pictures, the data and ``summary.json``.
+Every file is written to a temporary name and renamed into place. While the run is
+going ``summary.json`` says ``"status": "partial"``, and ``run.npz`` is saved every
+``CHECKPOINT_S`` seconds; Ctrl-C (and SIGTERM, when ``catch_sigterm``) saves what was
+computed and raises :class:`RunInterrupted`. :func:`resume_run` continues from the last
+saved step. The controller's state is the positions and the step index, stored at full
+precision, so a resumed run ends exactly where an uninterrupted one does.
+
+The folder also keeps the map the team ran on (``map.yaml`` + ``map.pgm``, after
+``largest_component`` and ``inflate``) and a non-uniform density (``density.npz``), so
+resuming and redrawing need nothing outside it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import hashlib
+import io
+import json
+import math
+import platform
+import signal
+import threading
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import __version__
+from . import density as densities
+from ._atomic import atomic_path, write_text
+from .coverage import Coverage, CoverageRun, Sensing, start_positions
+from .errors import GridcovError, InputError, OutputExistsError
+from .grid import GridMap
+from .maps import load_map, save_map
+from .partition import prepare_sites
+from .scenario import OutputSpec, Scenario
+
+FILES = {
+    "summary.json": "inputs, versions, status, convergence, costs, timings",
+    "run.npz": "positions (T+1, N, 2), cost, goals, moved and travelled paths per step, full precision",
+    "positions.csv": "step, time_s, robot, x_m, y_m for every step",
+    "cost.csv": "step, time_s, cost, max_moved_m (and detection, covered_fraction) per step",
+    "labels.npz": "final labels, distance, sites, goals, centroids, area, mass, cell_cost, neighbors",
+    "labels.png": "final partition, one pixel per cell, cell i in colour i of gridcov.render.cell_colors",
+    "partition.png": "final partition with robots, goals and trajectories",
+    "snapshots.png": "the partition at the snapshot times, side by side",
+    "cost.png": "cost per step",
+    "animation.gif": "the whole run",
+    "animation.mp4": "the whole run (MPEG-4), where OpenCV can encode it",
+    "map.yaml": "the map the team ran on (ROS map_server), with map.pgm",
+    "map.pgm": "the map image that map.yaml names",
+    "density.npz": "the density, when not uniform",
+}
+SNAPSHOT_GLOB = "snapshot_t*s.png"
+CHECKPOINT_S = 10.0
+Progress = Callable[[str, int, int, str], None]
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C or SIGTERM after saving what it had."""
+
+    def __init__(self, message: str, *, out_dir: Path, step: int, signal_name: str, exit_code: int):
+        super().__init__(message)
+        self.message = message
+        self.out_dir = out_dir
+        self.step = step
+        self.signal_name = signal_name
+        self.exit_code = exit_code
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class ResumeError(GridcovError):
+    """A run folder cannot be resumed (complete, not a run folder, other inputs, ...)."""
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into an exception so that the run saves what it has."""
+
+
+# -- inputs ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Inputs:
+    """What a scenario becomes: the map as used, the density, the start positions."""
+
+    scenario: Scenario
+    grid: GridMap
+    density: np.ndarray | None      # None: uniform
+    start: np.ndarray
+    info: dict
+
+    @property
+    def sensing(self) -> Sensing | None:
+        s = self.scenario.sensing
+        return None if s is None else Sensing(s.radius, s.falloff, s.scale)
+
+    def controller(self, positions) -> Coverage:
+        """The controller with the scenario's settings, at ``positions``."""
+        m = self.scenario.motion
+        return Coverage(self.grid, positions, density=self.density, method=m.method, centroid=m.centroid,
+                        max_speed=m.max_speed, dt=m.dt, tol=m.tol, patience=m.patience,
+                        sensing=self.sensing)
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _map_files(path: Path) -> list[Path]:
+    """The map file and, for a ROS YAML, its image."""
+    files = [path]
+    if path.suffix.lower() in (".yaml", ".yml"):
+        import yaml
+
+        try:
+            image = yaml.safe_load(path.read_text(encoding="utf-8")).get("image")
+            if image:
+                files.append((path.parent / image).resolve())
+        except Exception:   # load_map has already accepted the file; this is provenance only
+            pass
+    return [f for f in files if f.exists()]
+
+
+def _load_grid(spec) -> tuple[GridMap, dict]:
+    overrides = {k: v for k, v in (("resolution", spec.resolution), ("unknown", spec.unknown),
+                                   ("negate", spec.negate)) if v is not None}
+    loaded = load_map(spec.path, **overrides)
+    grid = loaded.inflate(spec.inflate) if spec.inflate > 0 else loaded
+    if spec.largest_component:
+        grid = grid.largest_component()
+    if grid.free_count == 0:
+        raise InputError(f"{spec.path}: no free cell is left to cover"
+                         + (f" after inflating obstacles by {spec.inflate:g} m" if spec.inflate else ""))
+    info = {"path": str(spec.path),
+            "files": {str(f): _sha256(f) for f in _map_files(Path(spec.path))},
+            "as_loaded": loaded.summary(), "used": grid.summary()}
+    return grid, info
+
+
+def _make_density(scenario: Scenario, grid: GridMap, source: str):
+    d = scenario.density
+    try:
+        if d.kind == "uniform":
+            return None, {"kind": "uniform"}
+        if d.kind == "gaussian":
+            field = densities.gaussian_mixture(grid, d.means, sigma=d.sigma, cov=d.cov, weights=d.weights,
+                                               baseline=d.baseline)
+            info = {"kind": "gaussian"}
+        else:
+            field = densities.from_image(grid, d.image, resize=d.resize, invert=d.invert)
+            info = {"kind": "image", "image": str(d.image), "sha256": _sha256(Path(d.image))}
+    except GridcovError as exc:
+        raise type(exc)(f"{source}: [density] {exc}") from None
+    info["mass"] = float(field.sum() * grid.cell_area)
+    return field, info
+
+
+def _make_start(scenario: Scenario, grid: GridMap, source: str) -> np.ndarray:
+    r = scenario.robots
+    try:
+        if isinstance(r.start, str):
+            return start_positions(grid, r.count, r.start, seed=r.seed)
+        pts, _, _ = prepare_sites(grid, np.array(r.start), snap=r.snap, name="start")
+        return pts
+    except GridcovError as exc:
+        text = str(exc).replace("pass snap=True", "set [robots] snap = true")
+        if text.startswith("robots: "):
+            text = "count: " + text[len("robots: "):]
+        raise type(exc)(f"{source}: [robots] {text}") from None
+
+
+def prepare(scenario: Scenario, *, source: str = "scenario") -> Inputs:
+    """Load the map, build the density and place the robots, as the scenario says."""
+    grid, map_info = _load_grid(scenario.map)
+    field, density_info = _make_density(scenario, grid, source)
+    start = _make_start(scenario, grid, source)
+    return Inputs(scenario, grid, field, start, {"map": map_info, "density": density_info})
+
+
+# -- the trajectory so far -------------------------------------------------------------------
+class Record:
+    """Positions, costs and moves so far. ``positions[t]`` is the state after t steps;
+    ``cost[t]`` the cost at it, known for t < steps until the run is finished."""
+
+    def __init__(self, start: np.ndarray):
+        self.positions = [np.array(start, dtype=np.float64)]
+        self.steps_data = []    # one tuple per step: (cost, goals, moved, paths, detection, covered, seconds)
+        self.final = None       # (cost, detection, covered) at the last positions, once finished
+
+    @property
+    def steps(self) -> int:
+        return len(self.steps_data)
+
+    def add(self, step, sensing: Sensing | None, seconds: float) -> None:
+        det = cov = math.nan
+        if sensing is not None:
+            det, cov = sensing.detection(step.partition), sensing.covered_fraction(step.partition)
+        data = (step.cost, np.array(step.goals), np.array(step.moved), tuple(np.array(p) for p in step.paths),
+                det, cov, seconds)
+        # one append each, data first, so that an interruption never leaves them out of step
+        self.steps_data.append(data)
+        self.positions.append(np.array(step.new_positions))
+
+    def consistent(self) -> None:
+        """Drop a step half recorded by an interruption."""
+        del self.positions[self.steps + 1:]
+        del self.steps_data[len(self.positions) - 1:]
+
+    def still(self, tol: float) -> int:
+        """Steps in a row at the end in which no robot moved more than ``tol``."""
+        count = 0
+        for data in reversed(self.steps_data):
+            if data[2].max(initial=0.0) > tol:
+                break
+            count += 1
+        return count
+
+    # arrays
+    def array(self, index: int) -> np.ndarray:
+        return np.array([d[index] for d in self.steps_data], dtype=np.float64)
+
+    def cost(self) -> np.ndarray:
+        tail = [] if self.final is None else [self.final[0]]
+        return np.array([d[0] for d in self.steps_data] + tail, dtype=np.float64)
+
+    def sensing_series(self, which: int) -> np.ndarray:
+        tail = [] if self.final is None else [self.final[which]]
+        return np.array([d[4 + which - 1] for d in self.steps_data] + tail, dtype=np.float64)
+
+    def save(self, path: Path) -> None:
+        n = len(self.positions[0])
+        paths = [p for d in self.steps_data for p in d[3]]
+        index = np.zeros(len(paths) + 1, dtype=np.int64)
+        index[1:] = np.cumsum([len(p) for p in paths])
+        arrays = {
+            "positions": np.array(self.positions),
+            "cost": self.cost(),
+            "goals": self.array(1).reshape(-1, n, 2),
+            "moved": self.array(2).reshape(-1, n),
+            "path_points": np.concatenate(paths) if paths else np.empty((0, 2)),
+            "path_index": index,
+            "detection": self.sensing_series(1),
+            "covered_fraction": self.sensing_series(2),
+            "step_seconds": self.array(6),
+            "finished": np.array(self.final is not None),
+        }
+        _save_npz(path, arrays)
+
+    @classmethod
+    def load(cls, path: Path) -> "Record":
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+        rec = cls(data["positions"][0])
+        n = data["positions"].shape[1]
+        idx = data["path_index"]
+        pts = data["path_points"]
+        steps = len(data["positions"]) - 1
+        for t in range(steps):
+            paths = tuple(pts[idx[t * n + i]:idx[t * n + i + 1]] for i in range(n))
+            rec.steps_data.append((float(data["cost"][t]), data["goals"][t], data["moved"][t], paths,
+                                   float(data["detection"][t]) if len(data["detection"]) > t else math.nan,
+                                   float(data["covered_fraction"][t]) if len(data["covered_fraction"]) > t
+                                   else math.nan, float(data["step_seconds"][t])))
+            rec.positions.append(data["positions"][t + 1])
+        if bool(data["finished"]):
+            rec.final = (float(data["cost"][-1]),
+                         float(data["detection"][-1]) if len(data["detection"]) else math.nan,
+                         float(data["covered_fraction"][-1]) if len(data["covered_fraction"]) else math.nan)
+        return rec
+
+    def trails(self, upto: int) -> list[np.ndarray]:
+        """Per robot, the polyline travelled in the first ``upto`` steps."""
+        n = len(self.positions[0])
+        out = []
+        for i in range(n):
+            pieces = [self.positions[0][i:i + 1]] + [d[3][i][1:] for d in self.steps_data[:upto]]
+            out.append(np.concatenate(pieces))
+        return out
+
+
+def _save_npz(path: Path, arrays: dict, compressed: bool = False) -> None:
+    buf = io.BytesIO()
+    (np.savez_compressed if compressed else np.savez)(buf, **arrays)
+    with atomic_path(path, overwrite=True) as tmp:
+        tmp.write_bytes(buf.getvalue())
+
+
+# -- the folder ------------------------------------------------------------------------------
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def versions() -> dict:
+    import matplotlib
+    import numba
+    import scipy
+
+    return {"gridcov": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "scipy": scipy.__version__, "matplotlib": matplotlib.__version__,
+            "platform": platform.platform()}
+
+
+def _json_ready(value):
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, np.ndarray):
+        return _json_ready(value.tolist())
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def write_summary(out: Path, summary: dict) -> None:
+    write_text(out / "summary.json", json.dumps(_json_ready(summary), indent=2, allow_nan=False) + "\n",
+               overwrite=True)
+
+
+def read_summary(out: Path) -> dict:
+    path = Path(out) / "summary.json"
+    if not Path(out).is_dir():
+        raise ResumeError(f"{out}: no such run folder")
+    if not path.exists():
+        raise ResumeError(f"{out}: not a gridcov run folder (no summary.json)")
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ResumeError(f"{path}: not readable JSON ({exc})") from None
+    if not isinstance(summary, dict) or summary.get("format") != "gridcov-run":
+        raise ResumeError(f"{path}: not a gridcov run summary")
+    return summary
+
+
+def _owned_files(out: Path) -> list[Path]:
+    found = [out / name for name in FILES if (out / name).exists()]
+    found += sorted(out.glob(SNAPSHOT_GLOB)) + sorted(out.glob(".*.tmp*"))
+    return found
+
+
+def claim_folder(out: Path, overwrite: bool) -> None:
+    """Make ``out`` ready for a new run: refuse an existing non-empty folder unless
+    ``overwrite``, and even then one that is not a gridcov run folder."""
+    if out.exists():
+        if not out.is_dir():
+            raise OutputExistsError(f"{out}: exists and is not a folder")
+        if any(out.iterdir()):
+            is_run = (out / "summary.json").exists()
+            if not overwrite:
+                hint = ""
+                if is_run:
+                    with contextlib.suppress(GridcovError):
+                        if read_summary(out).get("status") == "partial":
+                            hint = ", or resume=True (CLI: --resume) to continue it"
+                raise OutputExistsError(f"{out}: output folder exists; pass overwrite=True (CLI: --overwrite) "
+                                        f"to replace it{hint}")
+            if not is_run:
+                raise OutputExistsError(f"{out}: exists and is not a gridcov run folder (no summary.json); "
+                                        f"refusing to overwrite it; choose another output folder")
+            for f in _owned_files(out):
+                f.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _save_inputs(out: Path, inputs: Inputs) -> None:
+    for name in ("map.yaml", "map.pgm"):
+        if (out / name).exists():
+            (out / name).unlink()
+    if inputs.density is not None:
+        _save_npz(out / "density.npz", {"density": inputs.density}, compressed=True)
+    save_map(inputs.grid, out / "map.yaml", overwrite=True)
+
+
+def _inputs_from_folder(out: Path, scenario: Scenario, summary: dict) -> Inputs | None:
+    """The inputs a run saved, or None when it was interrupted before saving them."""
+    if not (out / "map.yaml").exists() or "start" not in summary:
+        return None
+    grid = load_map(out / "map.yaml")
+    field = None
+    if scenario.density.kind != "uniform":
+        with np.load(out / "density.npz") as z:
+            field = densities.from_array(grid, z["density"])
+    start = np.array(summary["start"], dtype=np.float64)
+    return Inputs(scenario, grid, field, start, summary.get("inputs", {}))
+
+
+# -- running ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run: its folder, its summary and the trajectory as a CoverageRun."""
+
+    out_dir: Path
+    summary: dict
+    coverage: CoverageRun
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt(enabled: bool):
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def output_dir(scenario: Scenario, out_dir=None) -> Path:
+    """Where a scenario's run is written: ``out_dir``, else ``[output] dir``, else
+    ``runs/<name>`` in the current folder."""
+    if out_dir is not None:
+        return Path(out_dir)
+    if scenario.output.dir is not None:
+        return scenario.output.dir
+    return Path("runs") / (scenario.name or Path(scenario.map.path).stem)
+
+
+def run_scenario(scenario: Scenario, out_dir=None, *, overwrite: bool = False, progress: Progress | None = None,
+                 catch_sigterm: bool = False, command: list | None = None, source: str = "scenario") -> RunResult:
+    """Run a scenario and write its output folder (see :func:`output_dir`).
+
+    ``progress(event, done, total, detail)`` is called after every step (event
+    ``"step"``) and while drawing (``"render"``). Raises :class:`RunInterrupted` after
+    saving a partial folder when interrupted (Ctrl-C; SIGTERM with ``catch_sigterm``,
+    which needs the main thread).
+    """
+    t0 = time.perf_counter()
+    out = output_dir(scenario, out_dir)
+    with _sigterm_as_interrupt(catch_sigterm):
+        try:
+            inputs = prepare(scenario, source=source)   # bad inputs fail before anything is written
+        except KeyboardInterrupt as exc:
+            raise _interrupted(exc, out, 0, started=False) from None
+        prepare_s = time.perf_counter() - t0
+        claim_folder(out, overwrite)
+        summary = {
+            "format": "gridcov-run", "status": "partial", "note": "running", "name": scenario.name,
+            "scenario": scenario.to_dict(), "seed": scenario.robots.seed, "versions": versions(),
+            "command": command, "inputs": inputs.info, "start": inputs.start,
+            "sessions": [{"started": _now(), "from_step": 0}],
+            "timings": {"prepare_s": prepare_s},
+        }
+        try:
+            write_summary(out, summary)
+            _save_inputs(out, inputs)
+        except KeyboardInterrupt as exc:
+            summary["note"] = "interrupted before the first step; resuming starts it from the beginning"
+            write_summary(out, summary)
+            raise _interrupted(exc, out, 0) from None
+        return _execute(out, inputs, Record(inputs.start), summary, progress, t0)
+
+
+def resume_run(out_dir, *, scenario: Scenario | None = None, progress: Progress | None = None,
+               catch_sigterm: bool = False, command: list | None = None) -> RunResult:
+    """Continue a partial run from its last saved step and finish its folder.
+
+    With ``scenario``, its computing parts must equal the run's (its ``[output]``
+    settings replace the run's); otherwise the run's own scenario is used.
+    """
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    summary = read_summary(out)
+    if summary.get("status") == "complete":
+        raise ResumeError(f"{out}: the run is complete; nothing to resume (pass overwrite=True, CLI: "
+                          f"--overwrite, to run it again)")
+    saved = Scenario.from_dict(summary["scenario"], source=f"{out / 'summary.json'}")
+    made_by = summary.get("versions", {}).get("gridcov")
+    if made_by != __version__:
+        raise ResumeError(f"{out}: made by gridcov {made_by}, this is gridcov {__version__}; a resumed run "
+                          f"would not match an uninterrupted one; start a new run")
+    if scenario is not None:
+        _same_computation(out, saved, scenario)
+        saved = replace(saved, output=scenario.output)
+        summary["scenario"] = saved.to_dict()
+    inputs = _inputs_from_folder(out, saved, summary)
+    if inputs is None:
+        inputs = prepare(saved, source=str(out / "summary.json"))
+        summary.update(inputs=inputs.info, start=inputs.start)
+    record = Record.load(out / "run.npz") if (out / "run.npz").exists() else Record(inputs.start)
+    summary.setdefault("sessions", []).append({"started": _now(), "from_step": record.steps})
+    if command is not None:
+        summary["command"] = command
+    with _sigterm_as_interrupt(catch_sigterm):
+        if not (out / "map.yaml").exists():
+            _save_inputs(out, inputs)
+        return _execute(out, inputs, record, summary, progress, t0)
+
+
+def _same_computation(out: Path, saved: Scenario, given: Scenario) -> None:
+    a, b = saved.computation(), given.computation()
+    for section in sorted(set(a) | set(b)):
+        sa, sb = a.get(section, {}), b.get(section, {})
+        for key in sorted(set(sa) | set(sb)):
+            if sa.get(key) != sb.get(key):
+                raise ResumeError(f"{out}: cannot resume with other inputs: [{section}] {key} is "
+                                  f"{sb.get(key)!r} here but {sa.get(key)!r} in the run; drop the option "
+                                  f"or start a new run")
+
+
+def _interrupted(exc: BaseException, out: Path, step: int, started: bool = True) -> RunInterrupted:
+    name, code = ("SIGTERM", 143) if isinstance(exc, _Terminated) else ("Ctrl-C", 130)
+    if not started:
+        return RunInterrupted(f"interrupted by {name} while reading the inputs; nothing was written",
+                              out_dir=out, step=0, signal_name=name, exit_code=code)
+    return RunInterrupted(f"interrupted by {name} after {step} steps; partial results in {out}; "
+                          f"continue with: gridcov run --resume --out {out}",
+                          out_dir=out, step=step, signal_name=name, exit_code=code)
+
+
+def _execute(out: Path, inputs: Inputs, record: Record, summary: dict, progress: Progress | None,
+             t0: float) -> RunResult:
+    scenario = inputs.scenario
+    motion = scenario.motion
+    phase = "stepping"
+    try:
+        team = inputs.controller(record.positions[-1])
+        team.index = record.steps
+        last_save = time.perf_counter()
+        still = record.still(motion.tol)
+        while record.final is None and still < motion.patience and record.steps < motion.iterations:
+            ts = time.perf_counter()
+            step = team.step()
+            record.add(step, inputs.sensing, time.perf_counter() - ts)
+            still = still + 1 if step.moved.max(initial=0.0) <= motion.tol else 0
+            if progress is not None:
+                progress("step", record.steps, motion.iterations,
+                         f"H {step.cost:.4g}, max move {step.moved.max(initial=0.0):.3g} m")
+            if time.perf_counter() - last_save > CHECKPOINT_S:
+                _checkpoint(out, record, summary, f"running; saved after {record.steps} steps")
+                last_save = time.perf_counter()
+        phase = "writing"
+        final = team.partition
+        if record.final is None:
+            sensing = inputs.sensing
+            record.final = (final.cost, sensing.detection(final) if sensing else math.nan,
+                            sensing.covered_fraction(final) if sensing else math.nan)
+        goals = team.goals(final)
+        converged_step = record.steps - still if still >= motion.patience else None
+        run = _coverage_run(inputs, record, final, converged_step, team)
+        tw = time.perf_counter()
+        _checkpoint(out, record, summary, "all steps done; writing outputs")
+        _write_data(out, inputs, record, final, goals)
+        write_s = time.perf_counter() - tw
+        phase = "drawing"
+        tr = time.perf_counter()
+        drawn = render_outputs(out, inputs, record, converged_step, scenario.output, progress)
+        render_s = time.perf_counter() - tr
+    except KeyboardInterrupt as exc:
+        record.consistent()
+        note = {"stepping": f"interrupted after {record.steps} steps",
+                "writing": "interrupted while writing the data after the last step",
+                "drawing": "interrupted while drawing the pictures after the last step"}[phase]
+        if phase == "stepping":
+            record.final = None
+        summary["sessions"][-1].update(stopped=_now(), to_step=record.steps, seconds=time.perf_counter() - t0)
+        _checkpoint(out, record, summary, f"{note}; `gridcov run --resume --out {out}` continues it")
+        raise _interrupted(exc, out, record.steps) from None
+    except BaseException as exc:
+        record.consistent()
+        if phase == "stepping":
+            record.final = None
+        summary["sessions"][-1].update(stopped=_now(), to_step=record.steps, seconds=time.perf_counter() - t0)
+        with contextlib.suppress(Exception):
+            _checkpoint(out, record, summary, f"failed after {record.steps} steps: {type(exc).__name__}: {exc}")
+        raise
+    step_times = record.array(6)
+    session = summary["sessions"][-1]
+    session.update(finished=_now(), to_step=record.steps, seconds=time.perf_counter() - t0)
+    sensing = inputs.sensing
+    summary.update({
+        "status": "complete",
+        "note": f"complete: {record.steps} steps, " + (f"settled at step {converged_step}" if converged_step
+                                                       is not None else "not settled"),
+        "steps": record.steps, "iterations": motion.iterations, "dt_s": motion.dt,
+        "duration_s": record.steps * motion.dt,
+        "converged": converged_step is not None, "converged_step": converged_step,
+        "initial_cost": float(run.cost[0]), "final_cost": float(run.cost[-1]),
+        "best_cost": run.best_cost, "best_step": run.best_step,
+        "distance_travelled_m": float(run.moved.sum()),
+        "unreachable_fraction": final.unreachable_fraction,
+        "empty_cells": int(len(final.empty_sites)),
+    })
+    if sensing is not None:
+        summary.update(final_detection=float(run.detection[-1]), final_covered_fraction=float(run.covered_fraction[-1]))
+    summary["timings"].update({
+        "steps_s": float(step_times.sum()), "step_median_s": float(np.median(step_times)) if len(step_times) else 0.0,
+        "write_s": write_s, "render_s": render_s,
+        "total_s": float(sum(s.get("seconds", 0.0) for s in summary["sessions"])),
+    })
+    summary["files"] = {name: FILES.get(name, "snapshot at that time") for name in sorted(drawn["files"])}
+    summary["notes"] = drawn["notes"]
+    write_summary(out, summary)
+    return RunResult(out, summary, run)
+
+
+def _checkpoint(out: Path, record: Record, summary: dict, note: str) -> None:
+    record.save(out / "run.npz")
+    summary.update(status="partial", note=note, steps=record.steps)
+    write_summary(out, summary)
+
+
+def _coverage_run(inputs: Inputs, record: Record, final, converged_step, team: Coverage) -> CoverageRun:
+    cost = record.cost()
+    n = len(inputs.start)
+    sensing = inputs.sensing
+    return CoverageRun(
+        grid=inputs.grid, positions=np.array(record.positions), cost=cost,
+        goals=record.array(1).reshape(-1, n, 2), moved=record.array(2).reshape(-1, n),
+        paths=tuple(d[3] for d in record.steps_data), partition=final,
+        converged=converged_step is not None, converged_step=converged_step,
+        best_step=int(np.argmin(cost)), dt=inputs.scenario.motion.dt,
+        detection=None if sensing is None else record.sensing_series(1),
+        covered_fraction=None if sensing is None else record.sensing_series(2),
+        settings=team.settings(), timings={"total_s": float(record.array(6).sum()),
+                                           "step_median_s": float(np.median(record.array(6)))
+                                           if record.steps else 0.0})
+
+
+def _write_data(out: Path, inputs: Inputs, record: Record, final, goals) -> None:
+    from .render import label_image, save_png
+
+    dt = inputs.scenario.motion.dt
+    rows = ["step,time_s,robot,x_m,y_m"]
+    for t, pos in enumerate(record.positions):
+        time_s = repr(t * dt)
+        rows.extend(f"{t},{time_s},{i},{x!r},{y!r}" for i, (x, y) in enumerate(pos.tolist()))
+    write_text(out / "positions.csv", "\n".join(rows) + "\n", overwrite=True)
+    cost = record.cost().tolist()
+    max_moved = record.array(2).reshape(record.steps, -1).max(axis=1, initial=0.0).tolist()
+    sensing = inputs.sensing is not None
+    header = "step,time_s,cost,max_moved_m" + (",detection,covered_fraction" if sensing else "")
+    rows = [header]
+    det, cov = record.sensing_series(1).tolist(), record.sensing_series(2).tolist()
+    for t in range(len(cost)):
+        row = f"{t},{t * dt!r},{cost[t]!r}," + (repr(max_moved[t]) if t < record.steps else "")
+        if sensing:
+            row += f",{det[t]!r},{cov[t]!r}"
+        rows.append(row)
+    write_text(out / "cost.csv", "\n".join(rows) + "\n", overwrite=True)
+    _save_npz(out / "labels.npz", {
+        "labels": final.labels, "distance": final.distance, "sites": final.sites, "goals": goals,
+        "centroids": final.centroids, "area": final.area, "mass": final.mass, "cell_cost": final.cell_cost,
+        "neighbors": final.neighbors, "resolution": np.float64(inputs.grid.resolution),
+        "origin": np.array(inputs.grid.origin)}, compressed=True)
+    save_png(label_image(inputs.grid.free, final.labels), out / "labels.png")
+
+
+# -- pictures ----------------------------------------------------------------------------------
+def snapshot_name(time_s: float) -> str:
+    return f"snapshot_t{time_s:g}s.png"
+
+
+def _frame_steps(steps: int, max_frames: int) -> list[int]:
+    if steps + 1 <= max_frames:
+        return list(range(steps + 1))
+    return sorted(set(np.round(np.linspace(0, steps, max_frames)).astype(int).tolist()))
+
+
+def render_outputs(out: Path, inputs: Inputs, record: Record, converged_step, output: OutputSpec,
+                   progress: Progress | None = None) -> dict:
+    """Draw a run's pictures into ``out``; returns {"files": all of the run's files there,
+    "drawn": the pictures drawn, "notes": {what: why}}.
+    Partitions are recomputed from the saved positions (deterministic)."""
+    from .render import AnimationWriter, cost_figure, figure_pixels, key_colors, map_figure, save_figure
+
+    scenario = inputs.scenario
+    dt = scenario.motion.dt
+    steps = record.steps
+    n = len(inputs.start)
+    name = scenario.name or Path(scenario.map.path).stem
+    files, drawn, notes = set(), [], {}
+    states = {}
+
+    def state(t):
+        if t not in states:
+            team = inputs.controller(record.positions[t])
+            part = team.partition
+            states.clear()   # one at a time: partitions of big maps are large
+            states[t] = (part, team.goals(part))
+        return states[t]
+
+    def draw(artist, t, title):
+        if inputs.density is not None:
+            artist.show_density(inputs.density)
+        part, goals = state(t)
+        artist.update(part.labels, record.positions[t], goals, record.trails(t))
+        artist.ax.set_title(title, fontsize=9)
+
+    files.update(name for name in ("summary.json", "run.npz", "positions.csv", "cost.csv", "labels.npz",
+                                   "labels.png", "map.yaml", "map.pgm") if (out / name).exists())
+    if inputs.density is not None:
+        files.add("density.npz")
+    settled = "settled" if converged_step is not None else "stopped"
+    cost = record.cost()
+    fig, (artist,) = map_figure(inputs.grid, n, dpi=output.dpi)
+    ending = f"settled at t = {converged_step * dt:g} s" if converged_step is not None else \
+        f"stopped after {steps} steps"
+    draw(artist, steps, f"{name}: t = {steps * dt:g} s, {n} robots, H = {cost[steps]:.4g} ({ending})")
+    save_figure(fig, out / "partition.png")
+    drawn.append("partition.png")
+
+    snaps = list(output.snapshots)
+    for stale in out.glob(SNAPSHOT_GLOB):
+        stale.unlink()
+    if snaps:
+        panel_fig, panels = map_figure(inputs.grid, n, panels=len(snaps), dpi=output.dpi)
+        for k, t_s in enumerate(snaps):
+            t = min(scenario.step_of(t_s), steps)
+            title = f"t = {t_s:g} s" if t == scenario.step_of(t_s) else \
+                f"t = {t_s:g} s: the run {settled} at t = {steps * dt:g} s"
+            single, (art,) = map_figure(inputs.grid, n, dpi=output.dpi)
+            draw(art, t, f"{name}: {title}, H = {cost[t]:.4g}")
+            save_figure(single, out / snapshot_name(t_s))
+            drawn.append(snapshot_name(t_s))
+            draw(panels[k], t, title)
+        save_figure(panel_fig, out / "snapshots.png")
+        drawn.append("snapshots.png")
+
+    times = np.arange(len(cost)) * dt
+    best = int(np.argmin(cost))
+    detection = record.sensing_series(1) if inputs.sensing is not None else None
+    save_figure(cost_figure(times, cost, converged_time=None if converged_step is None else converged_step * dt,
+                            best_time=best * dt, detection=detection,
+                            covered=record.sensing_series(2) if detection is not None else None,
+                            title=f"{name}: {n} robots", dpi=output.dpi), out / "cost.png")
+    drawn.append("cost.png")
+
+    if output.animation:
+        frames = _frame_steps(steps, output.max_frames)
+        fig, (artist,) = map_figure(inputs.grid, n, dpi=100, long_side_in=6.0)
+        writer = AnimationWriter(out / "animation.gif", out / "animation.mp4" if output.mp4 else None,
+                                 fps=output.fps, key_colors=key_colors(n))
+        try:
+            for k, t in enumerate(frames):
+                draw(artist, t, f"{name}: t = {t * dt:g} s, H = {cost[t]:.4g}")
+                writer.add(figure_pixels(fig))
+                if progress is not None:
+                    progress("render", k + 1, len(frames), "animation frames")
+            written = writer.close()
+        except BaseException:
+            writer.abort()
+            raise
+        drawn.append("animation.gif")
+        if written["mp4"] is not None:
+            drawn.append("animation.mp4")
+        elif output.mp4:
+            notes["mp4"] = written["mp4_note"]
+        if len(frames) < steps + 1:
+            notes["animation"] = f"{len(frames)} of {steps + 1} steps shown (max_frames)"
+    return {"files": sorted(files | set(drawn)), "drawn": drawn, "notes": notes}
+
+
+def read_run(run_dir) -> tuple[Inputs, Record, dict]:
+    """A saved run's inputs, trajectory and summary."""
+    out = Path(run_dir)
+    summary = read_summary(out)
+    scenario = Scenario.from_dict(summary["scenario"], source=str(out / "summary.json"))
+    inputs = _inputs_from_folder(out, scenario, summary)
+    if inputs is None or not (out / "run.npz").exists():
+        raise ResumeError(f"{out}: the run stopped before its first step; nothing to draw")
+    return inputs, Record.load(out / "run.npz"), summary
+
+
+def render_run(run_dir, out_dir=None, *, output: OutputSpec | None = None, overwrite: bool = False,
+               progress: Progress | None = None) -> dict:
+    """Redraw a saved run's pictures, into its own folder or ``out_dir``; a partial run is
+    drawn as far as it got. ``output`` replaces the run's ``[output]`` settings."""
+    inputs, record, summary = read_run(run_dir)
+    spec = output or inputs.scenario.output
+    target = Path(run_dir) if out_dir is None else Path(out_dir)
+    if out_dir is not None:
+        claim_folder(target, overwrite)
+    converged_step = summary.get("converged_step")
+    drawn = render_outputs(target, inputs, record, converged_step, spec, progress)
+    if target == Path(run_dir) and summary.get("status") == "complete":
+        summary["files"] = {name: FILES.get(name, "snapshot at that time") for name in drawn["files"]}
+        summary["notes"] = drawn["notes"]
+        summary["scenario"]["output"] = replace(inputs.scenario, output=spec).to_dict()["output"]
+        write_summary(target, summary)
+    return drawn
+
+
+__all__ = ["run_scenario", "resume_run", "render_run", "read_run", "prepare", "Inputs", "Record",
+           "RunResult", "RunInterrupted", "ResumeError", "output_dir", "claim_folder", "FILES", "versions"]

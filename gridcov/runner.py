@@ -31,6 +31,7 @@ import io
 import json
 import math
 import platform
+import re
 import signal
 import threading
 import time
@@ -170,7 +171,8 @@ def _make_density(scenario: Scenario, grid: GridMap, source: str):
             field = densities.from_image(grid, d.image, resize=d.resize, invert=d.invert)
             info = {"kind": "image", "image": str(d.image), "sha256": _sha256(Path(d.image))}
     except GridcovError as exc:
-        raise type(exc)(f"{source}: [density] {exc}") from None
+        text = str(exc).replace("pass resize=True", "set [density] resize = true")
+        raise type(exc)(f"{source}: [density] {text}") from None
     info["mass"] = float(field.sum() * grid.cell_area)
     return field, info
 
@@ -439,12 +441,13 @@ def _sigterm_as_interrupt(enabled: bool):
 
 def output_dir(scenario: Scenario, out_dir=None) -> Path:
     """Where a scenario's run is written: ``out_dir``, else ``[output] dir``, else
-    ``runs/<name>`` in the current folder."""
+    ``runs/<name>`` in the current folder (spaces and the like as underscores)."""
     if out_dir is not None:
         return Path(out_dir)
     if scenario.output.dir is not None:
         return scenario.output.dir
-    return Path("runs") / (scenario.name or Path(scenario.map.path).stem)
+    name = scenario.name or Path(scenario.map.path).stem
+    return Path("runs") / re.sub(r"[^A-Za-z0-9._-]+", "_", name)
 
 
 def run_scenario(scenario: Scenario, out_dir=None, *, overwrite: bool = False, progress: Progress | None = None,
@@ -724,6 +727,8 @@ def render_outputs(out: Path, inputs: Inputs, record: Record, converged_step, ou
         files.add("density.npz")
     settled = "settled" if converged_step is not None else "stopped"
     cost = record.cost()
+    if len(cost) < steps + 1:          # a partial run: the cost at its last positions
+        cost = np.append(cost, state(steps)[0].cost)
     fig, (artist,) = map_figure(inputs.grid, n, dpi=output.dpi)
     ending = f"settled at t = {converged_step * dt:g} s" if converged_step is not None else \
         f"stopped after {steps} steps"

@@ -280,3 +280,27 @@ def test_render_redraws_a_run(u_map, tmp_path, capsys):
     assert status == 0 and (tmp_path / "figs" / "animation.gif").exists()
     status, captured = run_cli(["render", out, "--out", tmp_path / "figs", "-q"], capsys)
     assert status == 2 and "output folder exists" in captured.err
+
+
+def test_progress_line_rewrites_on_a_terminal_and_logs_tenths_otherwise():
+    import io
+
+    from gridcov.cli.options import ProgressLine
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Terminal()
+    line = ProgressLine("gridcov run", stream=tty)
+    for k in range(1, 4):
+        line("step", k, 3, "H 1")
+    line.finish()
+    text = tty.getvalue()
+    assert text.count("\r") == 3 and text.endswith("\n") and text.count("\n") == 1
+    log = io.StringIO()
+    line = ProgressLine("gridcov run", stream=log)
+    for k in range(1, 101):
+        line("step", k, 100, "H 1")
+    steps = [int(l.split("step ")[1].split("/")[0]) for l in log.getvalue().splitlines()]
+    assert steps == [1] + list(range(10, 101, 10))

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -231,6 +232,17 @@ def test_bad_inputs_fail_before_anything_is_written(map_path, tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+def test_density_image_of_another_size_names_the_key_to_set(map_path, tmp_path):
+    image = tmp_path / "d.png"
+    Image.fromarray(np.full((10, 20), 200, np.uint8)).save(image)
+    scenario = scenario_for(map_path, density={"kind": "image", "image": str(image)})
+    with pytest.raises(gridcov.DensityError, match=r"^scenario: \[density\] .*d\.png \(size 20 x 10 pixels\) must "
+                                                   r"match the map \(100 x 50 cells\); set \[density\] resize = true"):
+        run_scenario(scenario, tmp_path / "run")
+    result = run_scenario(scenario.with_overrides({"density.resize": True, "motion.iterations": 1}), tmp_path / "run")
+    assert result.summary["inputs"]["density"]["kind"] == "image"
+
+
 def test_resume_refuses_with_reasons(finished, map_path, tmp_path):
     scenario, full = finished
     with pytest.raises(ResumeError, match="the run is complete; nothing to resume"):
@@ -291,6 +303,33 @@ def test_render_redraws_from_the_saved_data(finished, tmp_path):
     assert (tmp_path / "again" / "partition.png").read_bytes() == (full.out_dir / "partition.png").read_bytes()
     inputs, record, summary = read_run(full.out_dir)
     np.testing.assert_array_equal(np.array(record.positions), full.coverage.positions)
+
+
+def test_render_draws_a_partial_run_as_far_as_it_got(finished, tmp_path):
+    scenario, full = finished
+
+    def hook(event, done, total, detail):
+        if event == "step" and done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted):
+        run_scenario(scenario, tmp_path / "part", progress=hook)
+    drawn = render_run(tmp_path / "part")
+    assert "partition.png" in drawn["drawn"] and (tmp_path / "part" / "animation.gif").exists()
+    with Image.open(tmp_path / "part" / "animation.gif") as im:
+        assert im.n_frames == 4                  # steps 0..3
+    assert json.loads((tmp_path / "part" / "summary.json").read_text())["status"] == "partial"
+    np.testing.assert_array_equal(resume_run(tmp_path / "part").coverage.positions, full.coverage.positions)
+
+
+def test_default_output_folder_is_named_after_the_scenario(map_path, tmp_path, monkeypatch):
+    from gridcov.runner import output_dir
+
+    monkeypatch.chdir(tmp_path)
+    scenario = scenario_for(map_path)
+    assert output_dir(scenario) == Path("runs") / "u"
+    assert output_dir(scenario.with_overrides({"name": "my test: 2"})) == Path("runs") / "my_test_2"
+    assert output_dir(scenario, "elsewhere") == Path("elsewhere")
 
 
 def test_mp4_note_when_no_encoder(map_path, tmp_path, monkeypatch):

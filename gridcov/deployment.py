@@ -384,7 +384,9 @@ def _bottleneck_assignment(cost: np.ndarray, big: float):
 
 def shortest_path(grid: GridMap, start, goal, method: str = "dijkstra") -> np.ndarray:
     """(k, 2) world polyline of the taut shortest free path from ``start`` to ``goal``."""
-    part = geodesic_voronoi(grid, np.asarray(start, float)[None], method=method)
+    start = np.asarray(start, dtype=np.float64)
+    goal = np.asarray(goal, dtype=np.float64)
+    part = geodesic_voronoi(grid, start[None], method=method)
     h, w = grid.shape
     pw = w + 2
     (gr, gc), = grid.world_to_cell(np.asarray(goal, float)[None])
@@ -404,7 +406,10 @@ def shortest_path(grid: GridMap, start, goal, method: str = "dijkstra") -> np.nd
     state = common.padded_state(grid.free)
     m, _ = motion.advance(state, pw, pts, k + 2, np.inf, walked)
     walked = walked[:m]
-    return np.column_stack([ox + (walked[:, 1] + 0.5) * res, oy + (h - 0.5 - walked[:, 0]) * res])
+    out = np.column_stack([ox + (walked[:, 1] + 0.5) * res, oy + (h - 0.5 - walked[:, 0]) * res])
+    out[0] = start          # the ends exactly, not through cell coordinates and back
+    out[-1] = goal
+    return out
 
 
 def drive(paths, max_speed: float, dt: float = 1.0) -> np.ndarray:
@@ -413,16 +418,120 @@ def drive(paths, max_speed: float, dt: float = 1.0) -> np.ndarray:
     from ._validate import positive_number
 
     speed = positive_number(max_speed, "max_speed") * positive_number(dt, "dt")
-    lengths = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))]) for p in paths]
+    lengths = [_arc_lengths(p) for p in paths]
     steps = max(1, max(int(math.ceil(l[-1] / speed - 1e-12)) for l in lengths)) if paths else 0
     out = np.empty((steps + 1, len(paths), 2))
     for i, (p, l) in enumerate(zip(paths, lengths)):
         s = np.minimum(np.arange(steps + 1) * speed, l[-1])
-        out[:, i, 0] = np.interp(s, l, p[:, 0]) if len(p) > 1 else p[0, 0]
-        out[:, i, 1] = np.interp(s, l, p[:, 1]) if len(p) > 1 else p[0, 1]
+        out[:, i] = _point_at(p, l, s)
     return readonly(out)
 
 
-__all__ = ["deploy", "Deployment", "assign_goals", "Assignment", "shortest_path", "drive",
+def _arc_lengths(path: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+
+
+def _point_at(path: np.ndarray, lengths: np.ndarray, s) -> np.ndarray:
+    if len(path) == 1:
+        return np.broadcast_to(path[0], (np.size(s), 2)).copy()
+    return np.column_stack([np.interp(s, lengths, path[:, 0]), np.interp(s, lengths, path[:, 1])])
+
+
+class Drive:
+    """Robots driving assigned paths at their top speed, stepped like :class:`gridcov.Coverage`.
+
+    Step t moves every robot ``max_speed * dt`` further along its path (less on the
+    last leg); a robot at its goal stays. ``partition``, ``goals()`` and ``step()`` behave
+    as the controller's, so whatever steps a Coverage (the CLI's runner) steps a Drive.
+    The state is the step index: ``index`` may be set to resume.
+    """
+
+    def __init__(self, grid: GridMap, goals: np.ndarray, paths, *, max_speed: float | None, dt: float = 1.0,
+                 density=None, method: str = "dijkstra", tol: float = 0.0, positions=None):
+        self.grid = grid
+        self.method = method
+        self.dt = dt
+        self.tol = tol
+        self.density = as_density(grid, density)
+        self._goals = readonly(np.array(goals, dtype=np.float64))
+        self.paths = tuple(paths)
+        self._lengths = [_arc_lengths(p) for p in self.paths]
+        longest = max((l[-1] for l in self._lengths), default=0.0)
+        self.step_length = longest if max_speed is None else max_speed * dt
+        self.max_speed = max_speed
+        self.index = 0
+        if positions is not None:
+            self.index = self.step_at(positions)
+
+    @property
+    def steps(self) -> int:
+        """Steps until the last robot arrives."""
+        longest = max((l[-1] for l in self._lengths), default=0.0)
+        return int(math.ceil(longest / self.step_length - 1e-12)) if self.step_length > 0 else 0
+
+    def step_at(self, positions) -> int:
+        """The step index at which the robots stand at ``positions`` (a state of this drive)."""
+        target = np.asarray(positions, dtype=np.float64)
+        keep = self.index
+        try:
+            for t in range(self.steps + 1):
+                self.index = t
+                if np.array_equal(self.positions, target):
+                    return t
+        finally:
+            self.index = keep
+        raise InputError("positions: not a state of this drive (each robot somewhere along its path "
+                         "at the same step)")
+
+    def _arc(self, t: int) -> np.ndarray:
+        return np.array([min(t * self.step_length, l[-1]) for l in self._lengths])
+
+    @property
+    def positions(self) -> np.ndarray:
+        s = self._arc(self.index)
+        return np.array([_point_at(p, l, [si])[0] for p, l, si in zip(self.paths, self._lengths, s)])
+
+    @property
+    def partition(self) -> Partition:
+        return geodesic_voronoi(self.grid, self.positions, method=self.method, density=self.density)
+
+    def goals(self, partition: Partition | None = None) -> np.ndarray:
+        """Each robot's assigned goal."""
+        return self._goals.copy()
+
+    def step(self):
+        from .coverage import Step
+
+        part = self.partition
+        s0, s1 = self._arc(self.index), self._arc(self.index + 1)
+        legs = []
+        for p, l, a, b in zip(self.paths, self._lengths, s0, s1):
+            inside = (l > a) & (l < b)
+            legs.append(readonly(np.vstack([_point_at(p, l, [a]), p[inside], _point_at(p, l, [b])])
+                                 if b > a else _point_at(p, l, [a])))
+        before = self.positions
+        self.index += 1
+        after = self.positions
+        return Step(index=self.index - 1, positions=readonly(before), goals=self.goals(),
+                    new_positions=readonly(after), moved=readonly(s1 - s0), paths=tuple(legs),
+                    partition=part, cost=part.cost)
+
+    def settings(self) -> dict:
+        return {"mode": "drive", "method": self.method, "max_speed": self.max_speed, "dt": self.dt,
+                "robots": len(self.paths)}
+
+
+def plan_deployment(grid: GridMap, start, *, density=None, method: str = "dijkstra", starts: int = 4,
+                    budget_steps: int = 4000, objective: str = "total", seed=0):
+    """What ``gridcov run --deploy`` does before driving: the near-optimal deployment
+    from ``start`` and the assignment of the robots to its positions.
+    Returns (Deployment, Assignment)."""
+    found = deploy(grid, start, density=density, method=method, starts=starts,
+                   budget_steps=budget_steps, seed=seed)
+    return found, assign_goals(grid, start, found.positions, objective=objective, method=method)
+
+
+__all__ = ["deploy", "Deployment", "assign_goals", "Assignment", "shortest_path", "drive", "Drive",
+           "plan_deployment",
            "seeded_start", "removal_costs", "split_cell", "geodesic_distance_matrix",
            "SEEDING_MODES", "OBJECTIVES"]

@@ -45,6 +45,7 @@ from . import __version__
 from . import density as densities
 from ._atomic import atomic_path, write_text
 from .coverage import Coverage, CoverageRun, Sensing, start_positions
+from .deployment import Drive, plan_deployment
 from .errors import GridcovError, InputError, OutputExistsError
 from .grid import GridMap
 from .maps import load_map, save_map
@@ -66,6 +67,7 @@ FILES = {
     "map.yaml": "the map the team ran on (ROS map_server), with map.pgm",
     "map.pgm": "the map image that map.yaml names",
     "density.npz": "the density, when not uniform",
+    "deploy.npz": "with [deploy]: each robot's goal and its path there (points, offsets)",
 }
 SNAPSHOT_GLOB = "snapshot_t*s.png"
 CHECKPOINT_S = 10.0
@@ -105,15 +107,22 @@ class Inputs:
     density: np.ndarray | None      # None: uniform
     start: np.ndarray
     info: dict
+    plan: tuple | None = None       # [deploy]: (goal of each robot (N, 2), the paths there)
 
     @property
     def sensing(self) -> Sensing | None:
         s = self.scenario.sensing
         return None if s is None else Sensing(s.radius, s.falloff, s.scale)
 
-    def controller(self, positions) -> Coverage:
-        """The controller with the scenario's settings, at ``positions``."""
+    def controller(self, positions) -> Coverage | Drive:
+        """The controller with the scenario's settings, at ``positions``: Lloyd's
+        (:class:`Coverage`), or with ``[deploy]`` the drive to the planned deployment
+        (:class:`Drive`, whose state is its step index, set by the caller)."""
         m = self.scenario.motion
+        if self.plan is not None:
+            goals, paths = self.plan
+            return Drive(self.grid, goals, paths, max_speed=m.max_speed, dt=m.dt, density=self.density,
+                         method=m.method, positions=positions)
         return Coverage(self.grid, positions, density=self.density, method=m.method, centroid=m.centroid,
                         max_speed=m.max_speed, dt=m.dt, tol=m.tol, patience=m.patience,
                         sensing=self.sensing)
@@ -177,11 +186,11 @@ def _make_density(scenario: Scenario, grid: GridMap, source: str):
     return field, info
 
 
-def _make_start(scenario: Scenario, grid: GridMap, source: str) -> np.ndarray:
+def _make_start(scenario: Scenario, grid: GridMap, source: str, density=None) -> np.ndarray:
     r = scenario.robots
     try:
         if isinstance(r.start, str):
-            return start_positions(grid, r.count, r.start, seed=r.seed)
+            return start_positions(grid, r.count, r.start, seed=r.seed, density=density)
         pts, _, _ = prepare_sites(grid, np.array(r.start), snap=r.snap, name="start")
         return pts
     except GridcovError as exc:
@@ -192,11 +201,32 @@ def _make_start(scenario: Scenario, grid: GridMap, source: str) -> np.ndarray:
 
 
 def prepare(scenario: Scenario, *, source: str = "scenario") -> Inputs:
-    """Load the map, build the density and place the robots, as the scenario says."""
+    """Load the map, build the density and place the robots, as the scenario says; with
+    ``[deploy]``, also plan the deployment and the robots' trips (deterministic)."""
     grid, map_info = _load_grid(scenario.map)
     field, density_info = _make_density(scenario, grid, source)
-    start = _make_start(scenario, grid, source)
-    return Inputs(scenario, grid, field, start, {"map": map_info, "density": density_info})
+    start = _make_start(scenario, grid, source, field)
+    info = {"map": map_info, "density": density_info}
+    plan = None
+    if scenario.deploy is not None:
+        d = scenario.deploy
+        found, assignment = plan_deployment(grid, start, density=field, method=scenario.motion.method,
+                                            starts=d.starts, budget_steps=d.budget_steps, objective=d.objective,
+                                            seed=scenario.robots.seed)
+        plan = (found.positions[assignment.goal_of_robot], assignment.paths)
+        info["deploy"] = {"cost": found.cost, "found_from": found.start, "relocations": found.relocations,
+                          "lloyd_steps_used": found.steps_used, "seconds": found.seconds,
+                          "positions": found.positions.tolist(), "objective": d.objective,
+                          "goal_of_robot": assignment.goal_of_robot.tolist(),
+                          "travel_total_m": assignment.total, "travel_longest_m": assignment.longest,
+                          "start_cost": float(geodesic_cost(grid, start, field, scenario.motion.method))}
+    return Inputs(scenario, grid, field, start, info, plan)
+
+
+def geodesic_cost(grid: GridMap, positions, density, method: str) -> float:
+    from .partition import geodesic_voronoi
+
+    return geodesic_voronoi(grid, positions, density=density, method=method).cost
 
 
 # -- the trajectory so far -------------------------------------------------------------------
@@ -397,6 +427,10 @@ def _save_inputs(out: Path, inputs: Inputs) -> None:
             (out / name).unlink()
     if inputs.density is not None:
         _save_npz(out / "density.npz", {"density": inputs.density}, compressed=True)
+    if inputs.plan is not None:
+        goals, paths = inputs.plan
+        _save_npz(out / "deploy.npz", {"goals": goals, "path_points": np.concatenate(paths),
+                                       "path_offsets": np.cumsum([0] + [len(p) for p in paths])})
     save_map(inputs.grid, out / "map.yaml", overwrite=True)
 
 
@@ -404,13 +438,20 @@ def _inputs_from_folder(out: Path, scenario: Scenario, summary: dict) -> Inputs 
     """The inputs a run saved, or None when it was interrupted before saving them."""
     if not (out / "map.yaml").exists() or "start" not in summary:
         return None
+    plan = None
+    if scenario.deploy is not None:
+        if not (out / "deploy.npz").exists():
+            return None
+        with np.load(out / "deploy.npz") as z:
+            cuts = z["path_offsets"]
+            plan = (z["goals"], tuple(z["path_points"][a:b] for a, b in zip(cuts[:-1], cuts[1:])))
     grid = load_map(out / "map.yaml")
     field = None
     if scenario.density.kind != "uniform":
         with np.load(out / "density.npz") as z:
             field = densities.from_array(grid, z["density"])
     start = np.array(summary["start"], dtype=np.float64)
-    return Inputs(scenario, grid, field, start, summary.get("inputs", {}))
+    return Inputs(scenario, grid, field, start, summary.get("inputs", {}), plan)
 
 
 # -- running ---------------------------------------------------------------------------------
@@ -725,6 +766,8 @@ def render_outputs(out: Path, inputs: Inputs, record: Record, converged_step, ou
                                    "labels.png", "map.yaml", "map.pgm") if (out / name).exists())
     if inputs.density is not None:
         files.add("density.npz")
+    if inputs.plan is not None:
+        files.add("deploy.npz")
     settled = "settled" if converged_step is not None else "stopped"
     cost = record.cost()
     if len(cost) < steps + 1:          # a partial run: the cost at its last positions

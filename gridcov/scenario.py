@@ -48,6 +48,11 @@ The file, section by section (every key is optional except ``[map] path``)::
     falloff = "exponential"            # "linear", "none"
     scale = 1.0
 
+    [deploy]                           # optional: instead of Lloyd's steps, compute a
+    starts = 4                         # near-optimal deployment (gridcov.deploy), assign
+    budget_steps = 4000                # the robots to it (gridcov.assign_goals) and
+    objective = "total"                # drive them there; or "longest" (shortest longest trip)
+
     [output]
     dir = "runs/paper"                 # relative to this file
     snapshots = [3, 6, 15, 30]         # times in seconds, whole steps of dt
@@ -72,6 +77,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .coverage import CENTROID_LAWS, FALLOFFS, START_MODES
+from .deployment import OBJECTIVES
 from .errors import InputError, describe
 from .partition import METHODS
 
@@ -257,6 +263,15 @@ class SensingSpec:
 
 
 @dataclass(frozen=True)
+class DeploySpec:
+    """Present: compute a near-optimal deployment (gridcov.deploy) from the start, assign
+    the robots to it (gridcov.assign_goals) and drive them there at max_speed."""
+    starts: int = 4
+    budget_steps: int = 4000
+    objective: str = "total"
+
+
+@dataclass(frozen=True)
 class OutputSpec:
     dir: Path | None = None
     snapshots: tuple = ()
@@ -281,6 +296,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Callable]]] = {
                             "max_speed": max_speed, "dt": number(), "iterations": integer(0),
                             "tol": number(allow_equal=True), "patience": integer(1)}),
     "sensing": (SensingSpec, {"radius": number(), "falloff": one_of(FALLOFFS), "scale": number()}),
+    "deploy": (DeploySpec, {"starts": integer(0), "budget_steps": integer(1), "objective": one_of(OBJECTIVES)}),
     "output": (OutputSpec, {"dir": path, "snapshots": snapshot_times, "animation": boolean, "mp4": boolean,
                             "fps": number(), "max_frames": integer(2), "dpi": integer(20)}),
 }
@@ -299,6 +315,7 @@ class Scenario:
     robots: RobotsSpec = field(default_factory=RobotsSpec)
     motion: MotionSpec = field(default_factory=MotionSpec)
     sensing: SensingSpec | None = None
+    deploy: DeploySpec | None = None
     output: OutputSpec = field(default_factory=OutputSpec)
     name: str = ""
     description: str = ""

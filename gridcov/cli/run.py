@@ -74,6 +74,11 @@ def _density(ctx, param, value):
               help="Also draw the partition at these times in seconds, e.g. 3,6,15,30.")
 @click.option("--animation/--no-animation", default=None, help="Write the GIF (and MP4) (default on).")
 @click.option("--fps", type=float, callback=checked("output", "fps"), help="Animation frames per second (default 10).")
+@click.option("--deploy", is_flag=True, default=None,
+              help="Instead of Lloyd's steps: find a near-optimal deployment (gridcov.deploy), assign the "
+                   "robots to it and drive them there at --max-speed.")
+@click.option("--assign", type=click.Choice(("total", "longest")), default=None,
+              help="With --deploy: minimise the total travel (default) or the longest single trip.")
 @click.option("--largest-component/--all-components", default=None,
               help="Keep only the largest free component of the map (default) or all of it.")
 @map_options
@@ -92,11 +97,17 @@ def run(ctx, source, out, overwrite, resume, quiet, density, **options):
       gridcov run maps/ros/willow_2010/willow-2010-02-18-0.10.yaml --robots 12 --out runs/willow
       gridcov run examples/paper_experiment.toml
       gridcov run examples/paper_experiment.toml --robots 30 --out runs/paper30
+      gridcov run maps/u_passage.yaml --robots 50 --start corner --deploy --out runs/u_deploy
       gridcov run --resume --out runs/willow
     """
+    deploy, assign = options.pop("deploy", None), options.pop("assign", None)
     overrides = {OVERRIDES[k]: v for k, v in options.items() if k in OVERRIDES}
     if density is not None:
         overrides["density"] = density
+    if assign is not None and not deploy:
+        raise click.UsageError("--assign goes with --deploy")
+    if deploy:
+        overrides["deploy.objective"] = assign or "total"
     progress = None if quiet else ProgressLine("gridcov run")
     command = ["gridcov", *(ctx.find_root().obj or {}).get("argv", [])]
     if resume and overwrite:

@@ -77,7 +77,7 @@ def test_gaussian_and_sensing_sections(tmp_path):
     ('[map]\npath = "m.yaml"\n[motion]\nspeed = 1\n',
      "[motion] unknown key 'speed'; expected one of method, centroid, max_speed, dt, iterations, tol, patience"),
     ('[map]\npath = "m.yaml"\n[robot]\ncount = 1\n',
-     "unknown key 'robot'; expected some of density, description, map, motion, name, output, robots, sensing"),
+     "unknown key 'robot'; expected some of density, deploy, description, map, motion, name, output, robots, sensing"),
     ('[map]\npath = "m.yaml"\n[robots]\ncount = true\n', "[robots] count: expected an integer >= 1, got True"),
     ('[map]\npath = "m.yaml"\n[robots]\ncount = 2.5\n', "[robots] count: expected an integer >= 1, got 2.5"),
     ('[map]\npath = "m.yaml"\n[robots]\nstart = "middle"\n',

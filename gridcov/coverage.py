@@ -34,7 +34,7 @@ from ._validate import as_points, choice, positive_int, positive_number, readonl
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
-from .partition import METHODS, Partition, geodesic_voronoi, prepare_sites
+from .partition import METHODS, Partition, aligned_row_chunks, geodesic_voronoi, prepare_sites
 
 CENTROID_LAWS = ("projected", "geodesic")
 START_MODES = ("random", "corner")
@@ -395,22 +395,41 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
 
 
 # -- goals and motion --------------------------------------------------------------------------
+# Each function here takes a partition's flat padded arrays, of the whole map or of a window
+# whose cell (0, 0) is the map's (row0, col0), so that the centralized controller and a
+# distributed robot computing its own cell on a window run the very same code.
+
 def _gradient_step(part: Partition) -> np.ndarray:
     """(N, 2) per robot: sum of phi d u over its cell divided by its mass (metres)."""
-    h, w = part.grid.shape
-    n = part.n_sites
+    site_rc = _site_rc(part.grid, part.sites)
+    return geodesic_gradient(part._labels_flat, part._dist_flat, part.density, part._first_waypoint,
+                             site_rc, part._moments[0][:, reduce.MASS])
 
-    site_rc = np.column_stack([(h - 0.5) - (part.sites[:, 1] - part.grid.origin[1]) / part.grid.resolution,
-                               (part.sites[:, 0] - part.grid.origin[0]) / part.grid.resolution - 0.5])
+
+def _site_rc(grid: GridMap, sites: np.ndarray) -> np.ndarray:
+    h = grid.shape[0]
+    return np.column_stack([(h - 0.5) - (sites[:, 1] - grid.origin[1]) / grid.resolution,
+                            (sites[:, 0] - grid.origin[0]) / grid.resolution - 0.5])
+
+
+def geodesic_gradient(labels_flat, dist_flat, density, waypoint, site_rc, mass, row0: int = 0, *,
+                      threads: bool = True) -> np.ndarray:
+    """(n, 2) per label: sum of phi d u over its cells (u the unit first-step direction of
+    the shortest path) divided by its unscaled mass ``mass``; 0 where the mass is 0.
+    Chunked like partition.cell_moments, so a window gives the whole map's bits."""
+    n = len(site_rc)
+    pw = density.shape[1] + 2
 
     def chunk(start, stop):
         sums = np.zeros((n, 2))
-        reduce.accumulate_gradient(part._labels_flat, part._dist_flat, part.density,
-                                   part._first_waypoint, site_rc, w + 2, start, stop, sums)
+        reduce.accumulate_gradient(labels_flat, dist_flat, density, waypoint, site_rc, pw, start, stop, sums)
         return sums
 
-    sums = np.sum(map_chunks(chunk, row_chunks(h)), axis=0)
-    mass = part._moments[0][:, reduce.MASS]
+    chunks = aligned_row_chunks(row0, density.shape[0])
+    parts = map_chunks(chunk, chunks) if threads else [chunk(a, b) for a, b in chunks]
+    sums = np.zeros((n, 2))
+    for part_sums in parts:
+        sums += part_sums
     out = np.zeros((n, 2))
     has = mass > 0
     out[has] = sums[has] / mass[has, None]
@@ -421,23 +440,32 @@ def project_to_cells(part: Partition, raw_goals: np.ndarray, positions: np.ndarr
     """Keep each goal that lies in a cell of its own robot's cell where it is; move any
     other to the centre of the nearest cell of that robot's cell (Euclidean, ties to the
     first in raster order). A robot whose cell has no mass keeps its position."""
-    grid = part.grid
-    h, w = grid.shape
+    return project_goals(part.grid, part._labels_flat, part.grid.shape[1] + 2, 0, 0,
+                         np.arange(part.n_sites), part.mass, part.bounding_boxes, raw_goals, positions)
+
+
+def project_goals(grid: GridMap, labels_flat: np.ndarray, pw: int, row0: int, col0: int,
+                  robot_labels: np.ndarray, mass: np.ndarray, bbox: np.ndarray, raw_goals, positions):
+    """project_to_cells on flat padded labels of width ``pw`` (a window at (row0, col0)
+    or the whole map), for robots whose cells carry ``robot_labels`` there; ``mass`` and
+    ``bbox`` (map rows and columns) are per robot."""
+    h = grid.shape[0]
+    wh = len(labels_flat) // pw - 2
     goals = np.array(raw_goals, dtype=np.float64)
-    keep = ~((part.mass > 0) & np.isfinite(goals).all(axis=1))
+    keep = ~((mass > 0) & np.isfinite(goals).all(axis=1))
     goals[keep] = positions[keep]
-    cells = grid.world_to_cell(goals)
-    inside = grid.contains(cells)
+    local = grid.world_to_cell(goals) - [row0, col0]
+    inside = (local[:, 0] >= 0) & (local[:, 0] < wh) & (local[:, 1] >= 0) & (local[:, 1] < pw - 2)
     own = np.zeros(len(goals), dtype=bool)
-    own[inside] = part.labels[cells[inside, 0], cells[inside, 1]] == np.flatnonzero(inside)
-    bbox = part.bounding_boxes
+    own[inside] = labels_flat[(local[inside, 0] + 1) * pw + local[inside, 1] + 1] == robot_labels[inside]
     res = grid.resolution
     for i in np.flatnonzero(~own & ~keep):
         pr = (h - 0.5) - (goals[i, 1] - grid.origin[1]) / res
         pc = (goals[i, 0] - grid.origin[0]) / res - 0.5
-        flat = motion.nearest_cell_of_label(part._labels_flat, w + 2, i, bbox[i, 0], bbox[i, 1],
-                                            bbox[i, 2], bbox[i, 3], pr, pc)
-        goals[i] = grid.cell_to_world([[flat // (w + 2) - 1, flat % (w + 2) - 1]])[0]
+        flat = motion.nearest_cell_of_label(labels_flat, pw, robot_labels[i], bbox[i, 0] - row0,
+                                            bbox[i, 1] - row0, bbox[i, 2] - col0, bbox[i, 3] - col0,
+                                            pr, pc, row0, col0)
+        goals[i] = grid.cell_to_world([[flat // pw - 1 + row0, flat % pw - 1 + col0]])[0]
     return goals
 
 
@@ -446,7 +474,18 @@ def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: fl
     """Move each robot toward its goal: jump (``budget_m`` None) or walk at most
     ``budget_m`` along the shortest free path. Returns (new positions, metres moved,
     polylines travelled). A robot that reaches its goal ends exactly on it."""
-    grid = part.grid
+    longest = int(part._moments[0][:, reduce.COUNT].max(initial=0)) + 2
+    return walk(part.grid, part._labels_flat, part._dist_flat, part.grid.shape[1] + 2, 0, 0,
+                np.arange(part.n_sites), longest, positions, goals, budget_m, state)
+
+
+def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, robot_labels,
+         longest: int, positions: np.ndarray, goals: np.ndarray, budget_m: float | None,
+         state: np.ndarray):
+    """move() on flat padded labels and metre distances of width ``lpw`` (a window at
+    (row0, col0) or the whole map) for robots whose cells carry ``robot_labels`` there;
+    ``longest`` bounds the cells of a path (the largest cell's count + 2); ``state`` is
+    the whole map's padded state."""
     h, w = grid.shape
     pw = w + 2
     res = grid.resolution
@@ -463,16 +502,15 @@ def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: fl
     def to_rc(xy):
         return np.column_stack([(h - 0.5) - (xy[:, 1] - oy) / res, (xy[:, 0] - ox) / res - 0.5])
 
-    cells = grid.world_to_cell(goals)
-    goal_flat = np.where(stays, -1, (cells[:, 0] + 1) * pw + cells[:, 1] + 1)
-    assert (part.labels[cells[~stays, 0], cells[~stays, 1]] == np.flatnonzero(~stays)).all(), \
+    local = grid.world_to_cell(goals) - [row0, col0]
+    goal_flat = np.where(stays, -1, (local[:, 0] + 1) * lpw + local[:, 1] + 1)
+    assert (labels_flat[goal_flat[~stays]] == np.asarray(robot_labels)[~stays]).all(), \
         "goals must lie in their robot's cell (project_to_cells)"
     budget = budget_m / res
     walked = np.empty((n * (int(math.ceil(budget)) + 4), 2))
     offsets = np.empty(n + 1, dtype=np.int64)
     moved = np.empty(n)
-    longest = int(part._moments[0][:, reduce.COUNT].max(initial=0)) + 2
-    used = motion.walk_all(part._labels_flat, part._dist_flat, state, pw, to_rc(positions),
+    used = motion.walk_all(labels_flat, dist_flat, lpw, row0, col0, state, pw, to_rc(positions),
                            to_rc(goals), goal_flat, budget, longest, walked, offsets, moved)
     walked = walked[:used]
     xy = np.column_stack([ox + (walked[:, 1] + 0.5) * res, oy + (h - 0.5 - walked[:, 0]) * res])
@@ -486,4 +524,5 @@ def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: fl
 
 
 __all__ = ["Coverage", "CoverageRun", "Step", "Sensing", "lloyd", "start_positions",
-           "project_to_cells", "move", "CENTROID_LAWS", "START_MODES"]
+           "project_to_cells", "project_goals", "move", "walk", "geodesic_gradient",
+           "CENTROID_LAWS", "START_MODES"]

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import config
 from ._kernels import common, dijkstra, fmm, reduce
 from ._parallel import map_chunks, row_chunks
 from ._validate import as_points, choice, readonly
@@ -78,26 +79,7 @@ class Partition:
 
     @functools.cached_property
     def _moments(self):
-        h, w = self.grid.shape
-        n = self.n_sites
-        pw = w + 2
-
-        def chunk(start, stop):
-            sums = np.zeros((n, reduce.N_MOMENTS))
-            bbox = np.empty((n, 4), dtype=np.int64)
-            bbox[:, 0::2] = np.iinfo(np.int64).max
-            bbox[:, 1::2] = -1
-            reduce.accumulate_moments(self._labels_flat, self._dist_flat, self.density, pw,
-                                      start, stop, sums, bbox)
-            return sums, bbox
-
-        parts = map_chunks(chunk, row_chunks(h))
-        sums = np.zeros((n, reduce.N_MOMENTS))
-        bbox = parts[0][1].copy()
-        for part_sums, part_bbox in parts:  # fixed chunk order: identical on any core count
-            sums += part_sums
-            bbox[:, 0::2] = np.minimum(bbox[:, 0::2], part_bbox[:, 0::2])
-            bbox[:, 1::2] = np.maximum(bbox[:, 1::2], part_bbox[:, 1::2])
+        sums, bbox = cell_moments(self._labels_flat, self._dist_flat, self.density, self.n_sites)
         return readonly(sums), readonly(bbox)
 
     @functools.cached_property
@@ -134,18 +116,7 @@ class Partition:
 
         A centroid of a non-convex cell can lie on an obstacle or in another cell; the
         coverage controller projects it (see ``gridcov.coverage``)."""
-        sums = self._moments[0]
-        mass = sums[:, reduce.MASS]
-        out = np.full((self.n_sites, 2), np.nan)
-        has = mass > 0
-        row = sums[has, reduce.MASS_ROW] / mass[has]
-        col = sums[has, reduce.MASS_COL] / mass[has]
-        h = self.grid.shape[0]
-        res = self.grid.resolution
-        ox, oy = self.grid.origin
-        out[has, 0] = ox + (col + 0.5) * res
-        out[has, 1] = oy + (h - row - 0.5) * res
-        return readonly(out)
+        return readonly(centroids_from_moments(self.grid, self._moments[0]))
 
     @functools.cached_property
     def neighbors(self) -> np.ndarray:
@@ -186,6 +157,62 @@ class Partition:
     def __repr__(self) -> str:
         return (f"Partition({self.n_sites} sites, method={self.method!r}, map {self.grid.shape[0]}x"
                 f"{self.grid.shape[1]}, unreachable {100 * self.unreachable_fraction:.1f} %)")
+
+
+def aligned_row_chunks(row0: int, n_rows: int) -> list[tuple[int, int]]:
+    """Row ranges [start, stop) of a window of ``n_rows`` rows starting at the map's row
+    ``row0``, cut where the whole map's reduction chunks are cut (window rows)."""
+    step = max(1, int(config.REDUCTION_CHUNK_ROWS))
+    cuts = range((row0 // step + 1) * step, row0 + n_rows, step)
+    edges = [row0, *cuts, row0 + n_rows]
+    return [(a - row0, b - row0) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def cell_moments(labels_flat: np.ndarray, dist_flat: np.ndarray, density: np.ndarray, n_labels: int,
+                 row0: int = 0, col0: int = 0, *, threads: bool = True):
+    """Per label: the reduce.N_MOMENTS sums and the bounding box (map rows and columns)
+    over a partition's flat padded arrays, of the whole map or of a window whose cell
+    (0, 0) is the map's (row0, col0); ``density`` is the window's (H, W) field.
+
+    Sums are taken per chunk of the whole map's rows (config.REDUCTION_CHUNK_ROWS), in
+    raster order, and chunks are added in order: a label whose cells all lie in the
+    window gets bit-equal sums from the window and from the whole map. ``threads``:
+    spread the chunks over the worker threads (results do not depend on it)."""
+    h, w = density.shape
+    pw = w + 2
+
+    def chunk(start, stop):
+        sums = np.zeros((n_labels, reduce.N_MOMENTS))
+        bbox = np.empty((n_labels, 4), dtype=np.int64)
+        bbox[:, 0::2] = np.iinfo(np.int64).max
+        bbox[:, 1::2] = -1
+        reduce.accumulate_moments(labels_flat, dist_flat, density, pw, start, stop, row0, col0, sums, bbox)
+        return sums, bbox
+
+    chunks = aligned_row_chunks(row0, h)
+    parts = map_chunks(chunk, chunks) if threads else [chunk(a, b) for a, b in chunks]
+    sums = np.zeros((n_labels, reduce.N_MOMENTS))
+    bbox = parts[0][1].copy()
+    for part_sums, part_bbox in parts:  # fixed chunk order: identical on any core count
+        sums += part_sums
+        bbox[:, 0::2] = np.minimum(bbox[:, 0::2], part_bbox[:, 0::2])
+        bbox[:, 1::2] = np.maximum(bbox[:, 1::2], part_bbox[:, 1::2])
+    return sums, bbox
+
+
+def centroids_from_moments(grid: GridMap, sums: np.ndarray) -> np.ndarray:
+    """(N, 2) world mass centroids from cell_moments sums; NaN where the mass is 0."""
+    mass = sums[:, reduce.MASS]
+    out = np.full((len(sums), 2), np.nan)
+    has = mass > 0
+    row = sums[has, reduce.MASS_ROW] / mass[has]
+    col = sums[has, reduce.MASS_COL] / mass[has]
+    h = grid.shape[0]
+    res = grid.resolution
+    ox, oy = grid.origin
+    out[has, 0] = ox + (col + 0.5) * res
+    out[has, 1] = oy + (h - row - 0.5) * res
+    return out
 
 
 def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "sites"):
@@ -301,26 +328,40 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
 
 
 def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool):
-    h, w = grid.shape
+    labels, dist, waypoints = grow_cells(grid.free, cells, _continuous_cells(grid, pts),
+                                         dijkstra.fixed_point_shift(grid.free_count), want_waypoints)
+    dijkstra.finalize_distance(dist, labels, grid.resolution, dijkstra.fixed_point_shift(grid.free_count),
+                               0, len(dist))
+    return labels, dist.view(np.float64), waypoints
+
+
+def grow_cells(free: np.ndarray, cells: np.ndarray, site_rc: np.ndarray, shift: int, want_waypoints: bool,
+               row0: int = 0, col0: int = 0):
+    """Multi-source Dijkstra on a free mask: the whole map's, or a window whose cell
+    (0, 0) is the map's (row0, col0). ``cells`` are the sites' (row, col) in the mask,
+    in the order that breaks ties; ``site_rc`` their continuous cell coordinates in the
+    map (for the waypoints); ``shift`` the map's fixed-point shift (fixed_point_shift
+    of the whole map's free cells, so that windows and map agree to the bit).
+
+    Returns flat padded (labels, fixed-point int64 distances, waypoints or None); turn
+    the distances into metres with dijkstra.finalize_distance."""
+    h, w = free.shape
     pw = w + 2
     n_padded = (h + 2) * pw
     dist = np.empty(n_padded, dtype=np.int64)
     labels = np.empty(n_padded, dtype=np.int32)
     # memory-bound passes: a second thread does not pay (measured), so these run serially
-    dijkstra.init_padded(grid.free, dist, labels, 0, h + 2)
+    dijkstra.init_padded(free, dist, labels, 0, h + 2)
     seeds = common.padded_index(cells[:, 0], cells[:, 1], w)
     # a bucket holds the cells of one cell-wide band of every front; double when full
     buckets, blen = dijkstra.bucket_store(max(4096, 16 * (h + w)), n_padded)
     dijkstra.seed_sites(dist, labels, seeds, buckets, blen)
     first = np.zeros((2, n_padded)) if want_waypoints else np.zeros((2, 1))
-    site_rc = _continuous_cells(grid, pts)
     cursor = np.zeros(3, dtype=np.int64)
-    shift = dijkstra.fixed_point_shift(grid.free_count)
     while dijkstra.grow(dist, labels, pw, shift, buckets, blen, cursor, first, site_rc,
-                        want_waypoints):
+                        want_waypoints, row0, col0):
         buckets = dijkstra.enlarge(buckets)
-    dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, n_padded)
-    return labels, dist.view(np.float64), (first if want_waypoints else None)
+    return labels, dist, (first if want_waypoints else None)
 
 
 def _continuous_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:
@@ -331,4 +372,5 @@ def _continuous_cells(grid: GridMap, pts: np.ndarray) -> np.ndarray:
     return np.stack([row, col], axis=1)
 
 
-__all__ = ["Partition", "geodesic_voronoi", "prepare_sites", "METHODS"]
+__all__ = ["Partition", "geodesic_voronoi", "prepare_sites", "grow_cells", "cell_moments",
+           "centroids_from_moments", "aligned_row_chunks", "METHODS"]

@@ -79,14 +79,16 @@ def seed_sites(dist, labels, seeds, buckets, blen):
 
 
 @nb.njit(cache=True, nogil=True)
-def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want_waypoints):
+def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want_waypoints,
+         row0=0, col0=0):
     """Run the bucket queue until it is empty (returns 0) or a bucket is nearly full
     (returns 1; grow ``buckets`` and call again: ``cursor`` holds where to resume).
 
     ``cursor`` = [current bucket, position in it, count of empty buckets in a row].
     With ``want_waypoints``, ``waypoint[:, v]`` receives the (row, col) of the first
     waypoint of v's shortest path from its site (see ``_first_waypoint_at``; ``site_rc``
-    holds the sites' positions in cell coordinates).
+    holds the sites' positions in cell coordinates). On a window of a larger map whose
+    cell (0, 0) is the map's (row0, col0), ``site_rc`` and the waypoints are the map's.
     """
     cap = buckets.shape[1] - _BUCKET_MARGIN
     one = np.int64(1) << shift
@@ -115,7 +117,8 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want
             lab = labels[v]
             dv = dist[v]
             if want_waypoints:
-                _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc)
+                _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc,
+                                   row0, col0)
             dn = dist[v - pw]
             de = dist[v + 1]
             ds = dist[v + pw]
@@ -182,13 +185,13 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, waypoint, site_rc, want
 
 
 @nb.njit(cache=True, nogil=True)
-def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc):
+def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc, row0, col0):
     """The first point after the site on v's shortest path: v itself where an octile
     path from the site's cell to v is free (the site sees v), else the first waypoint
     of a shortest-path predecessor (the first in direction order), which behind a
     corner is a cell on the ray from the site past that corner."""
-    vr = v // pw - 1
-    vc = v % pw - 1
+    vr = v // pw - 1 + row0
+    vc = v % pw - 1 + col0
     sr = int(math.floor(site_rc[lab, 0] + 0.5))
     sc = int(math.floor(site_rc[lab, 1] + 0.5))
     ar = abs(vr - sr)

@@ -18,16 +18,18 @@ SQRT2 = math.sqrt(2.0)
 
 
 @nb.njit(cache=True, nogil=True)
-def nearest_cell_of_label(labels, pw, lab, r0, r1, c0, c1, pr, pc):
+def nearest_cell_of_label(labels, pw, lab, r0, r1, c0, c1, pr, pc, row0=0, col0=0):
     """Flat index of the cell labelled ``lab`` inside rows r0..r1, cols c0..c1 whose
-    centre is nearest to (pr, pc); ties go to the first in raster order."""
+    centre is nearest to (pr, pc); ties go to the first in raster order. On a window
+    whose cell (0, 0) is the map's (row0, col0), rows and columns are the window's and
+    (pr, pc) the map's, so that distances are computed exactly as on the whole map."""
     best = -1
     best_d2 = np.inf
     for r in range(r0, r1 + 1):
         base = (r + 1) * pw + 1
         for c in range(c0, c1 + 1):
             if labels[base + c] == lab:
-                d2 = (r - pr) ** 2 + (c - pc) ** 2
+                d2 = (r + row0 - pr) ** 2 + (c + col0 - pc) ** 2
                 if d2 < best_d2:
                     best_d2 = d2
                     best = base + c
@@ -142,13 +144,15 @@ def advance(state, pw, path_rc, n_points, budget, walked_rc):
 
 
 @nb.njit(cache=True, nogil=True)
-def walk_all(labels, dist, state, pw, start_rc, goal_rc, goal_flat, budget, longest, walked_rc,
-             offsets, moved):
+def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_flat, budget,
+             longest, walked_rc, offsets, moved):
     """Move every robot at most ``budget`` cells along its shortest free path.
 
-    ``start_rc``/``goal_rc``: (N, 2) positions in cell coordinates; ``goal_flat``: the
-    flat padded cell of each goal (which is in the robot's own cell), or -1 for a robot
-    that stays. ``longest``: the most cells a path can have (the largest cell's size).
+    ``labels``/``dist`` are a partition's flat padded arrays of width ``lpw``, either of
+    the whole map or of a window whose cell (0, 0) is the map's (row0, col0); ``state``
+    is the whole map's (width ``pw``). ``start_rc``/``goal_rc``: (N, 2) positions in the
+    map's cell coordinates; ``goal_flat``: the flat padded cell of each goal in
+    ``labels`` (which is in the robot's own cell), or -1 for a robot that stays. ``longest``: the most cells a path can have (the largest cell's size).
     Robot i's walked polyline goes into ``walked_rc[offsets[i]:offsets[i + 1]]``, whose
     room per robot is ``ceil(budget) + 4`` points: every segment but the first and the
     last is at least one cell long. ``moved`` receives the lengths walked, in cells.
@@ -166,13 +170,13 @@ def walk_all(labels, dist, state, pw, start_rc, goal_rc, goal_flat, budget, long
             used += 1
             moved[i] = 0.0
             continue
-        k = trace_to_site(labels, dist, pw, goal_flat[i], trace)
+        k = trace_to_site(labels, dist, lpw, goal_flat[i], trace)
         pts[0, 0] = start_rc[i, 0]
         pts[0, 1] = start_rc[i, 1]
         for j in range(k):
             cell = trace[k - 1 - j]
-            pts[j + 1, 0] = cell // pw - 1
-            pts[j + 1, 1] = cell % pw - 1
+            pts[j + 1, 0] = cell // lpw - 1 + row0
+            pts[j + 1, 1] = cell % lpw - 1 + col0
         pts[k + 1, 0] = goal_rc[i, 0]
         pts[k + 1, 1] = goal_rc[i, 1]
         m, length = advance(state, pw, pts, k + 2, budget, walked_rc[used:used + room])

@@ -15,37 +15,43 @@ N_MOMENTS = 5
 
 
 @nb.njit(cache=True, nogil=True)
-def accumulate_moments(labels, dist, density, pw, row_start, row_stop, sums, bbox):
+def accumulate_moments(labels, dist, density, pw, row_start, row_stop, row0, col0, sums, bbox):
     """Per site: cell count, mass, mass-weighted row and column, mass-weighted squared
-    distance, and the bounding box (min row, max row, min col, max col) of its cells."""
+    distance, and the bounding box (min row, max row, min col, max col) of its cells.
+
+    The arrays may be a window of a larger map whose cell (0, 0) is the map's cell
+    (row0, col0): rows, columns and boxes are those of the map."""
     w = density.shape[1]
     for r in range(row_start, row_stop):
         base = (r + 1) * pw + 1
+        gr = r + row0
         for c in range(w):
             k = labels[base + c]
             if k < 0:
                 continue
             phi = density[r, c]
             d = dist[base + c]
+            gc = c + col0
             sums[k, 0] += 1.0
             sums[k, 1] += phi
-            sums[k, 2] += phi * r
-            sums[k, 3] += phi * c
+            sums[k, 2] += phi * gr
+            sums[k, 3] += phi * gc
             sums[k, 4] += phi * d * d
-            if r < bbox[k, 0]:
-                bbox[k, 0] = r
-            if r > bbox[k, 1]:
-                bbox[k, 1] = r
-            if c < bbox[k, 2]:
-                bbox[k, 2] = c
-            if c > bbox[k, 3]:
-                bbox[k, 3] = c
+            if gr < bbox[k, 0]:
+                bbox[k, 0] = gr
+            if gr > bbox[k, 1]:
+                bbox[k, 1] = gr
+            if gc < bbox[k, 2]:
+                bbox[k, 2] = gc
+            if gc > bbox[k, 3]:
+                bbox[k, 3] = gc
 
 
 @nb.njit(cache=True, nogil=True)
 def accumulate_gradient(labels, dist, density, waypoint, site_rc, pw, row_start, row_stop, sums):
     """Per site: sum of phi * d * u over its cells, u the unit direction (x, y) from the
-    site to the cell's first waypoint (``waypoint`` holds its (row, col))."""
+    site to the cell's first waypoint (``waypoint`` holds its (row, col); ``waypoint``
+    and ``site_rc`` are in the same frame, that of the whole map for a window)."""
     w = density.shape[1]
     for r in range(row_start, row_stop):
         base = (r + 1) * pw + 1

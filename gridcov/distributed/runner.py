@@ -1,0 +1,390 @@
+"""Running a distributed team: the robots, the medium between them, and an observer.
+
+The runner is the world, not a coordinator: it delivers what the medium says is due,
+lets every live robot run a phase, hands what they sent to the medium, and moves them
+where they moved themselves. The observer's numbers (the locational cost H with the true
+density, how the robots' claims compare with the true partition) are computed from the
+robots' positions and claims after the fact and are never shown to a robot.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._kernels.common import padded_state
+from .._validate import as_points, choice, fraction, positive_int, positive_number, readonly
+from ..coverage import CENTROID_LAWS, start_positions
+from ..density import as_density
+from ..errors import InputError, describe
+from ..grid import GridMap
+from ..partition import Partition, geodesic_voronoi, prepare_sites
+from . import messages as msg
+from .agent import AgentSettings, RobotAgent
+from .knowledge import KnownDensity, SensedDensity, Sensor
+from .medium import COUNTERS, LINKS, PHASES, Medium
+
+KNOWLEDGE = ("known", "sensed")
+
+
+@dataclass(frozen=True)
+class DistributedRun:
+    """A distributed run. Index t of ``positions``, ``cost`` and ``alive`` is the state after
+    t steps; per-step arrays (T, N) are indexed by step and robot. Shaped like
+    :class:`gridcov.CoverageRun` where the two overlap."""
+
+    grid: GridMap
+    positions: np.ndarray          # (T + 1, N, 2); a failed robot keeps its last position
+    cost: np.ndarray               # (T + 1,) H of the live robots with the true density
+    goals: np.ndarray              # (T, N, 2), NaN for robots not alive
+    moved: np.ndarray              # (T, N)
+    alive: np.ndarray              # (T + 1, N) bool
+    partition: Partition           # the true partition of the live robots at the end
+    converged: bool
+    converged_step: int | None
+    best_step: int
+    dt: float
+    messages: dict                 # name -> (T, N) int64: sent/received messages and bytes, lost, unreachable
+    window_cells: np.ndarray       # (T, N) cells of each robot's Dijkstra window (0 when not alive)
+    attempts: np.ndarray           # (T, N) windows tried before one was certified
+    compute_s: np.ndarray          # (T, N) seconds of cell, goal and motion computation
+    agent_s: np.ndarray            # (T, N) seconds in the robot's code, messages included
+    overlap_fraction: np.ndarray   # (T,) reachable free cells claimed by two robots or more
+    gap_fraction: np.ndarray       # (T,) reachable free cells claimed by none
+    mismatch_fraction: np.ndarray  # (T,) reachable free cells not claimed by exactly their true owner
+    known_fraction: np.ndarray | None = None   # (T, N) sensed mode: free cells a robot knows phi on
+    cells: tuple | None = None     # record=True: per step, per robot (Region or None, distances)
+    provenance: dict | None = None  # record=True: robot -> [(step, phase, datum, sender, delivery, value)]
+    deliveries: dict | None = None  # record=True: delivery id -> medium.Delivery
+    settings: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return len(self.positions) - 1
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(len(self.positions)) * self.dt
+
+    @property
+    def final_positions(self) -> np.ndarray:
+        return self.positions[-1]
+
+    @property
+    def best_positions(self) -> np.ndarray:
+        return self.positions[self.best_step]
+
+    @property
+    def best_cost(self) -> float:
+        return float(self.cost[self.best_step])
+
+    def message_summary(self) -> dict:
+        """Means per live robot per step: messages and bytes sent and received, copies lost."""
+        live = self.alive[:-1]
+        count = max(1, int(live.sum()))
+        return {name: float(self.messages[name][live].sum() / count) for name in COUNTERS}
+
+
+def verify_provenance(run: DistributedRun) -> list[str]:
+    """Every datum a robot used against what the medium delivered to it: the delivery must
+    exist, be addressed to that robot, come from the named sender, have arrived no later
+    than the phase that used it, and carry the value used. Returns the violations."""
+    if run.provenance is None or run.deliveries is None:
+        raise InputError("run: verify_provenance needs a run made with record=True")
+    bad = []
+    for robot, records in run.provenance.items():
+        for step, phase, datum, sender, delivery, value in records:
+            d = run.deliveries.get(delivery)
+            where = f"robot {robot} step {step} phase {phase} {datum} from {sender} (delivery {delivery})"
+            if d is None:
+                bad.append(f"{where}: never delivered")
+                continue
+            if d.recipient != robot:
+                bad.append(f"{where}: delivered to robot {d.recipient}")
+            if d.sender != sender:
+                bad.append(f"{where}: sent by robot {d.sender}")
+            if d.delivered > (step, phase):
+                bad.append(f"{where}: arrived later, at step {d.delivered[0]} phase {d.delivered[1]}")
+            m = msg.decode(d.payload)
+            said = {"position": m.position, "cell": None if m.region is None else m.region.count,
+                    "handover": m.count}.get(datum, "?")
+            if datum == "position":
+                said = None if said is None else (float(said[0]), float(said[1]))
+            if said != value:
+                bad.append(f"{where}: used {value!r} but the message said {said!r}")
+    return bad
+
+
+class InProcessTeam:
+    """All robots in this process, called one after the other."""
+
+    def __init__(self, specs: list[dict]):
+        self.agents = {s["robot_id"]: build_agent(s) for s in specs}
+
+    def phase(self, k: int, t: int, inboxes: dict) -> dict:
+        return {i: self.agents[i].phase(k, t, inbox) for i, inbox in inboxes.items()}
+
+    def finish(self) -> dict:
+        return {i: a.provenance for i, a in self.agents.items()}
+
+    def close(self) -> None:
+        pass
+
+
+def build_agent(spec: dict) -> RobotAgent:
+    grid = spec["grid"]
+    if spec["knowledge"] == "known":
+        knowledge, sensor = KnownDensity(spec["phi"]), None
+    else:
+        knowledge = SensedDensity(grid.shape, spec["prior"])
+        sensor = Sensor(grid, spec["phi"], spec["sensing_radius"])
+    return RobotAgent(spec["robot_id"], spec["position"], grid, knowledge, spec["settings"], sensor=sensor,
+                      state=spec.get("state"), record=spec["record"])
+
+
+def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: str = "projected",
+        max_speed: float | None = None, dt: float = 1.0, tol: float = 0.01, patience: int = 3,
+        comm_range: float = math.inf, link: str = "euclidean", delay=0, loss: float = 0.0,
+        knowledge: str = "known", sensing_radius: float | None = None, prior: float | None = None,
+        faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
+        processes: bool = False, record: bool = False, min_margin: int = 8) -> DistributedRun:
+    """Run the distributed coverage controller: each robot its own agent, talking over a
+    simulated radio.
+
+    Parameters (as :func:`gridcov.lloyd` where they share a name; Dijkstra cells only)
+    ----------
+    comm_range : float
+        Metres within which a robot hears another (inf: everyone).
+    link : {"euclidean", "line_of_sight"}
+        ``"line_of_sight"`` also needs a straight line through free cells.
+    delay : int or (int, int)
+        Steps a message takes, or an inclusive range drawn per copy.
+    loss : float
+        Probability that a copy is lost (0 <= loss < 1).
+    knowledge : {"known", "sensed"}
+        ``"known"``: every robot knows the density. ``"sensed"``: a robot knows it only
+        within ``sensing_radius`` metres of where it has been and where a previous owner
+        handed it over; elsewhere it assumes ``prior`` per m^2 (default: the mean of what
+        it knows).
+    faults : {robot: step}, optional
+        Robots that fail (go silent and stop) at the start of a step.
+    timeout : int, optional
+        Steps without news after which a robot forgets a neighbour (default: the longest
+        delay + 3).
+    processes : bool
+        Run every robot in its own operating-system process (multiprocessing, spawn),
+        exchanging the same bytes through queues; results equal the in-process run.
+    record : bool
+        Keep every robot's cell, every delivery and every robot's provenance record (for
+        :func:`verify_provenance` and tests; memory grows with the run).
+    min_margin : int
+        Cells of window, at least, around a robot's previous cell.
+
+    Returns
+    -------
+    DistributedRun
+    """
+    if not isinstance(grid, GridMap):
+        raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+    if isinstance(start, str):
+        if robots is None:
+            raise InputError(f"robots: a start mode ({start!r}) needs the number of robots")
+        start = start_positions(grid, robots, start, seed=seed)
+    elif robots is not None and len(as_points(start, "start")) != robots:
+        raise InputError(f"robots: expected {robots} start positions, got {len(as_points(start, 'start'))}")
+    pos, _, _ = prepare_sites(grid, start, name="start")
+    n = len(pos)
+    phi = as_density(grid, density)
+    iterations = positive_int(iterations, "iterations", allow_zero=True)
+    centroid = choice(centroid, "centroid", CENTROID_LAWS)
+    max_speed = None if max_speed is None else positive_number(max_speed, "max_speed")
+    dt = positive_number(dt, "dt")
+    tol = positive_number(tol, "tol", allow_zero=True)
+    patience = positive_int(patience, "patience")
+    if not (isinstance(comm_range, numbers.Real) and comm_range == math.inf):
+        comm_range = positive_number(comm_range, "comm_range")
+    link = choice(link, "link", LINKS)
+    delay_range = _delay(delay)
+    loss = fraction(loss, "loss")
+    if loss >= 1:
+        raise InputError(f"loss: expected a probability below 1, got {loss}")
+    knowledge = choice(knowledge, "knowledge", KNOWLEDGE)
+    if knowledge == "sensed":
+        if sensing_radius is None:
+            raise InputError("sensing_radius: the sensed mode needs a sensing radius in metres")
+        sensing_radius = positive_number(sensing_radius, "sensing_radius")
+    if prior is not None:
+        prior = positive_number(prior, "prior", allow_zero=True)
+    faults = _faults(faults, n)
+    timeout = delay_range[1] + 3 if timeout is None else positive_int(timeout, "timeout")
+    if timeout <= delay_range[1]:
+        raise InputError(f"timeout: expected more steps than the longest delay ({delay_range[1]}), got {timeout}")
+    min_margin = positive_int(min_margin, "min_margin")
+
+    settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin)
+    state = padded_state(grid.free)
+    specs = [{"robot_id": i, "position": pos[i], "grid": grid, "knowledge": knowledge, "phi": phi,
+              "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
+              "state": None if processes else state} for i in range(n)]
+    medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
+                    keep_log=record)
+    if processes:
+        from .processes import ProcessTeam
+
+        team = ProcessTeam(specs)
+    else:
+        team = InProcessTeam(specs)
+    t_start = time.perf_counter()
+    try:
+        out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, knowledge, record)
+        provenance = team.finish() if record else None
+    finally:
+        team.close()
+    out["timings"]["total_s"] = time.perf_counter() - t_start
+    return DistributedRun(
+        grid=grid, dt=dt, provenance=provenance, deliveries=medium.log if record else None,
+        messages={k: readonly(v) for k, v in medium.counters.arrays().items()},
+        settings={"centroid": centroid, "max_speed": max_speed, "dt": dt, "tol": tol, "patience": patience,
+                  "comm_range": comm_range, "link": link, "delay": delay_range, "loss": loss,
+                  "knowledge": knowledge, "sensing_radius": sensing_radius, "prior": prior,
+                  "faults": dict(faults), "timeout": timeout, "robots": n, "seed": seed,
+                  "processes": processes, "min_margin": min_margin},
+        **out)
+
+
+def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, knowledge, record):
+    n = len(pos)
+    positions = pos.copy()
+    alive = np.ones(n, dtype=bool)
+    hist_pos, hist_alive, costs = [positions.copy()], [alive.copy()], []
+    goals, moved, windows, attempts, compute, agent_time, known = [], [], [], [], [], [], []
+    overlap, gap, mismatch, cells = [], [], [], []
+    observer_s = 0.0
+    still, converged_step = 0, None
+    last_fault = max(faults.values(), default=-1)
+    part = None
+    for t in range(iterations):
+        for robot, step in faults.items():
+            if step == t:
+                alive[robot] = False
+        o0 = time.perf_counter()
+        live = np.flatnonzero(alive)
+        part = geodesic_voronoi(grid, positions[live], density=phi)
+        costs.append(part.cost)
+        observer_s += time.perf_counter() - o0
+        medium.begin_step(t)
+        row = {name: np.zeros(n) for name in ("moved", "window", "attempts", "compute", "agent", "known")}
+        step_goals = np.full((n, 2), np.nan)
+        step_cells = [None] * n
+        for k in range(PHASES):
+            due = medium.due(t, k, alive)
+            replies = team.phase(k, t, {int(i): due.get(int(i), []) for i in live})
+            for i in live:
+                out, info = replies[int(i)]
+                for recipient, payload in out:
+                    medium.send(t, k, int(i), recipient, payload, positions, alive)
+                row["agent"][i] += info["agent_s"]
+                if k == 1:
+                    row["window"][i] = info["window_cells"]
+                    row["attempts"][i] = info["attempts"]
+                    row["compute"][i] += info["compute_s"]
+                    step_cells[i] = (info["region"], info.get("distance"))
+                elif k == 3:
+                    row["compute"][i] += info["compute_s"]
+                    row["moved"][i] = info["moved"]
+                    step_goals[i] = info["goal"]
+                    positions[i] = info["position"]
+                    row["known"][i] = info.get("known_cells", 0)
+        o0 = time.perf_counter()
+        ov, gp, mm = _claims(grid, part, live, step_cells)
+        observer_s += time.perf_counter() - o0
+        overlap.append(ov), gap.append(gp), mismatch.append(mm)
+        if record:
+            cells.append(tuple(step_cells))
+        goals.append(step_goals), moved.append(row["moved"]), windows.append(row["window"])
+        attempts.append(row["attempts"]), compute.append(row["compute"]), agent_time.append(row["agent"])
+        known.append(row["known"] / max(1, grid.free_count))
+        hist_pos.append(positions.copy()), hist_alive.append(alive.copy())
+        if t >= last_fault:
+            still = still + 1 if row["moved"][alive].max(initial=0.0) <= tol else 0
+            if still >= patience:
+                converged_step = t + 1 - still
+                break
+    o0 = time.perf_counter()
+    live = np.flatnonzero(alive)
+    part = geodesic_voronoi(grid, positions[live], density=phi)
+    costs.append(part.cost)
+    observer_s += time.perf_counter() - o0
+    cost = np.array(costs)
+
+    def stack(rows, dtype=np.float64):
+        return readonly(np.array(rows, dtype=dtype).reshape(-1, n))
+
+    compute_arr = stack(compute)
+    live_steps = np.array(hist_alive[:-1]).reshape(-1, n)
+    return dict(
+        positions=readonly(np.array(hist_pos)), cost=readonly(cost), goals=readonly(np.array(goals).reshape(-1, n, 2)),
+        moved=stack(moved), alive=readonly(np.array(hist_alive)), partition=part,
+        converged=converged_step is not None, converged_step=converged_step, best_step=int(np.argmin(cost)),
+        window_cells=stack(windows, np.int64), attempts=stack(attempts, np.int64), compute_s=compute_arr,
+        agent_s=stack(agent_time), overlap_fraction=readonly(np.array(overlap)),
+        gap_fraction=readonly(np.array(gap)), mismatch_fraction=readonly(np.array(mismatch)),
+        known_fraction=stack(known) if knowledge == "sensed" else None,
+        cells=tuple(cells) if record else None,
+        timings={"observer_s": observer_s,
+                 "robot_step_median_s": float(np.median(compute_arr[live_steps])) if live_steps.any() else 0.0})
+
+
+def _claims(grid, part, live, step_cells):
+    """How the robots' claims compare with the true partition of the live robots."""
+    h, w = grid.shape
+    count = np.zeros((h, w), dtype=np.int32)
+    claimant = np.full((h, w), -1, dtype=np.int64)
+    for k, i in enumerate(live):
+        region = step_cells[i][0] if step_cells[i] is not None else None
+        if region is None:
+            continue
+        rows = slice(region.row, region.row + region.mask.shape[0])
+        cols = slice(region.col, region.col + region.mask.shape[1])
+        count[rows, cols] += region.mask
+        claimant[rows, cols][region.mask] = k
+    reach = part.labels >= 0
+    total = max(1, int(reach.sum()))
+    exact = (count == 1) & (claimant == part.labels)
+    return (float(((count >= 2) & reach).sum() / total), float(((count == 0) & reach).sum() / total),
+            float((reach & ~exact).sum() / total))
+
+
+def _delay(delay):
+    if isinstance(delay, (tuple, list)) and len(delay) == 2:
+        lo = positive_int(delay[0], "delay[0]", allow_zero=True)
+        hi = positive_int(delay[1], "delay[1]", allow_zero=True)
+        if hi < lo:
+            raise InputError(f"delay: expected (low, high) with low <= high, got {tuple(delay)}")
+        return (lo, hi)
+    d = positive_int(delay, "delay", allow_zero=True)
+    return (d, d)
+
+
+def _faults(faults, n):
+    if faults is None:
+        return {}
+    if not isinstance(faults, dict):
+        raise InputError(f"faults: expected a dict {{robot: step}}, got {describe(faults)}")
+    out = {}
+    for robot, step in faults.items():
+        robot = positive_int(robot, "faults robot", allow_zero=True)
+        if robot >= n:
+            raise InputError(f"faults: robot {robot} does not exist (the team has {n} robots, 0..{n - 1})")
+        out[robot] = positive_int(step, f"faults[{robot}]", allow_zero=True)
+    if len(out) >= n:
+        raise InputError(f"faults: at least one of the {n} robots must survive, got faults for {len(out)}")
+    return out
+
+
+__all__ = ["run", "DistributedRun", "verify_provenance", "InProcessTeam", "build_agent", "KNOWLEDGE"]

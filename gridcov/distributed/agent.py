@@ -56,7 +56,7 @@ class AgentSettings:
     centroid: str = "projected"
     max_speed: float | None = None
     dt: float = 1.0
-    timeout: int = 3            # steps without news after which a neighbour is forgotten
+    timeout: int = 3            # a neighbour whose news is older than this many steps is forgotten
     min_margin: int = 8         # cells of window around the previous cell, at least
 
 

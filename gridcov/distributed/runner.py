@@ -42,7 +42,7 @@ class DistributedRun:
     cost: np.ndarray               # (T + 1,) H of the live robots with the true density
     goals: np.ndarray              # (T, N, 2), NaN for robots not alive
     moved: np.ndarray              # (T, N)
-    alive: np.ndarray              # (T + 1, N) bool
+    alive: np.ndarray              # (T + 1, N) bool: live at state t (a fault at step t is dead from t)
     partition: Partition           # the true partition of the live robots at the end
     converged: bool
     converged_step: int | None
@@ -174,8 +174,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     faults : {robot: step}, optional
         Robots that fail (go silent and stop) at the start of a step.
     timeout : int, optional
-        Steps without news after which a robot forgets a neighbour (default: the longest
-        delay + 3).
+        A robot forgets a neighbour whose newest news is more than ``timeout`` steps old
+        (default: the longest delay + 3; 0 keeps only what was heard this step).
     processes : bool
         Run every robot in its own operating-system process (multiprocessing, spawn),
         exchanging the same bytes through queues; results equal the in-process run.
@@ -221,9 +221,9 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     if prior is not None:
         prior = positive_number(prior, "prior", allow_zero=True)
     faults = _faults(faults, n)
-    timeout = delay_range[1] + 3 if timeout is None else positive_int(timeout, "timeout")
-    if timeout <= delay_range[1]:
-        raise InputError(f"timeout: expected more steps than the longest delay ({delay_range[1]}), got {timeout}")
+    timeout = delay_range[1] + 3 if timeout is None else positive_int(timeout, "timeout", allow_zero=True)
+    if timeout < delay_range[1]:
+        raise InputError(f"timeout: expected at least the longest delay ({delay_range[1]} steps), got {timeout}")
     min_margin = positive_int(min_margin, "min_margin")
 
     settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin)
@@ -241,7 +241,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         team = InProcessTeam(specs)
     t_start = time.perf_counter()
     try:
-        out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, knowledge, record)
+        out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
+                        record)
         provenance = team.finish() if record else None
     finally:
         team.close()
@@ -257,21 +258,23 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         **out)
 
 
-def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, knowledge, record):
+def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record):
     n = len(pos)
     positions = pos.copy()
     alive = np.ones(n, dtype=bool)
-    hist_pos, hist_alive, costs = [positions.copy()], [alive.copy()], []
+    hist_pos, hist_alive, costs = [positions.copy()], [], []
     goals, moved, windows, attempts, compute, agent_time, known = [], [], [], [], [], [], []
     overlap, gap, mismatch, cells = [], [], [], []
     observer_s = 0.0
     still, converged_step = 0, None
-    last_fault = max(faults.values(), default=-1)
+    # a fault shows only when the neighbours' timeout runs out: no convergence before
+    settle_from = max(faults.values()) + timeout + 1 if faults else 0
     part = None
     for t in range(iterations):
         for robot, step in faults.items():
             if step == t:
                 alive[robot] = False
+        hist_alive.append(alive.copy())
         o0 = time.perf_counter()
         live = np.flatnonzero(alive)
         part = geodesic_voronoi(grid, positions[live], density=phi)
@@ -309,13 +312,14 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, k
         goals.append(step_goals), moved.append(row["moved"]), windows.append(row["window"])
         attempts.append(row["attempts"]), compute.append(row["compute"]), agent_time.append(row["agent"])
         known.append(row["known"] / max(1, grid.free_count))
-        hist_pos.append(positions.copy()), hist_alive.append(alive.copy())
-        if t >= last_fault:
+        hist_pos.append(positions.copy())
+        if t >= settle_from:
             still = still + 1 if row["moved"][alive].max(initial=0.0) <= tol else 0
             if still >= patience:
                 converged_step = t + 1 - still
                 break
     o0 = time.perf_counter()
+    hist_alive.append(alive.copy())
     live = np.flatnonzero(alive)
     part = geodesic_voronoi(grid, positions[live], density=phi)
     costs.append(part.cost)

@@ -196,6 +196,8 @@ class RobotAgent:
                    min(c, p.col), max(c, p.col + p.mask.shape[1] - 1)]
             budget = 0.0 if self.settings.max_speed is None else \
                 self.settings.max_speed * self.settings.dt / grid.resolution
+            # a margin of the cell's radius passes (ii) nearly always; half of it is
+            # refused so often that the retries cost more than the smaller window saves
             margin = int(math.ceil(self._prev_radius_cells + budget)) + 2
         margin = max(margin, self.settings.min_margin)
         want_waypoints = self.settings.centroid == "geodesic"
@@ -213,11 +215,10 @@ class RobotAgent:
             me = int(np.flatnonzero(seeds == mine)[0])
             whole = r0 == 0 and c0 == 0 and r1 == h_map and c1 == w_map
             region = self._certified_region(labels, dist, free, r0, c0, me, cells[~inside])
-            if region is not False or whole:
+            if region is not False:
                 break
+            assert not whole, "the whole map has no edge and seeds every site: it always passes"
             margin *= 2
-        if region is False:     # the whole map needs no certificate
-            region = self._region_of(labels, free.shape, r0, c0, me)
         dijkstra.finalize_distance(dist, labels, grid.resolution, self._shift, 0, len(dist))
         return _Cell(labels, dist.view(np.float64), waypoints, site_rc_all[seeds], r0, c0, free.shape, me,
                      region, attempts)

@@ -1,6 +1,6 @@
 """gridcov: geodesic multi-robot coverage control on occupancy-grid maps."""
 
-from . import config, density, synthetic
+from . import config, density, distributed, synthetic
 from .errors import (CellLimitError, DensityError, GridcovError, InputError, MapFileError,
                      MapFormatError, OutputExistsError, SiteError, GridcovWarning)
 from .grid import GridMap
@@ -12,7 +12,7 @@ from .deployment import Assignment, Deployment, assign_goals, deploy
 __version__ = "0.1.0"
 
 __all__ = [
-    "GridMap", "load_map", "save_map", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing",
+    "GridMap", "load_map", "save_map", "distributed", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing",
     "start_positions", "deploy", "Deployment", "assign_goals", "Assignment", "density", "synthetic", "config",
     "GridcovError", "InputError", "MapFormatError", "MapFileError", "SiteError",
     "DensityError", "CellLimitError", "OutputExistsError", "GridcovWarning", "__version__",

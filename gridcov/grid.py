@@ -197,7 +197,8 @@ class GridMap:
 
         A free cell stays free only if its centre is farther than ``radius_m`` from the
         centre of every obstacle cell, counting the ring of out-of-bounds cells around
-        the grid as obstacles. ``radius_m = 0`` returns an equal map.
+        the grid as obstacles: exactly, the squared distance in cells, an integer, must
+        exceed ``(radius_m / resolution) ** 2``. ``radius_m = 0`` returns an equal map.
         """
         import cv2
 
@@ -205,10 +206,16 @@ class GridMap:
         if radius == 0:
             return self._with_free(self._free)
         padded = np.pad(self._free, 1, constant_values=False).astype(np.uint8)
-        # DIST_MASK_PRECISE is the exact Euclidean transform (Felzenszwalb-Huttenlocher).
-        dist_cells = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE,
-                                           dstType=cv2.CV_64F)[1:-1, 1:-1]
-        return self._with_free(self._free & (dist_cells * self._resolution > radius))
+        # DIST_MASK_PRECISE is the exact Euclidean transform (Felzenszwalb-Huttenlocher),
+        # computed in float32: the squared distance, an integer, is recovered exactly by
+        # rounding (to 2**22, far beyond any robot radius), so a radius equal to a
+        # lattice distance is decided exactly.
+        # (float32 whatever dstType says; a float32 array against a float scalar would
+        # compare in float32, hence the cast)
+        dist_cells = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+        dist_cells = dist_cells.astype(np.float64)
+        radius_cells = radius / self._resolution
+        return self._with_free(self._free & (np.rint(dist_cells * dist_cells) > radius_cells * radius_cells))
 
     def _with_free(self, free: np.ndarray) -> "GridMap":
         return GridMap(free, self._resolution, self._origin, unknown=self._unknown, name=self._name)

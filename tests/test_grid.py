@@ -59,8 +59,9 @@ def test_inflate_matches_scipy_edt(free, radius, res):
     grid = GridMap(free, resolution=res)
     inflated = grid.inflate(radius * res)
     padded = np.pad(free, 1, constant_values=False)
-    edt = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * res
-    np.testing.assert_array_equal(inflated.free, free & (edt > radius * res))
+    edt_cells = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]   # float64 sqrt of an integer
+    radius_cells = radius * res / res
+    np.testing.assert_array_equal(inflated.free, free & (np.rint(edt_cells ** 2) > radius_cells ** 2))
     assert inflated is not grid
     np.testing.assert_array_equal(grid.free, free)  # the original is untouched
 

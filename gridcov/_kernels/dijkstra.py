@@ -80,7 +80,7 @@ def place_sites(dist, labels, seeds, seed_labels):
 
 @nb.njit(cache=True, nogil=True)
 def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-         waypoint, site_rc, want_waypoints):
+         waypoint, site_rc, want_waypoints, row0=0, col0=0):
     """Run the bucket queue from ``seeds`` until it is empty (returns 0) or a bucket is
     nearly full (returns 1; enlarge ``buckets`` and call again: ``cursor`` holds where to
     resume).
@@ -95,7 +95,8 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
     ``cursor`` = [current bucket, position in it, empty buckets in a row, next seed].
     With ``want_waypoints``, ``waypoint[:, v]`` receives the (row, col) of the first
     waypoint of v's shortest path from its site (see ``_first_waypoint_at``; ``site_rc``
-    holds the sites' positions in cell coordinates).
+    holds the sites' positions in cell coordinates). On a window of a larger map whose
+    cell (0, 0) is the map's (row0, col0), ``site_rc`` and the waypoints are the map's.
     """
     cap = buckets.shape[1] - _BUCKET_MARGIN
     one = np.int64(1) << shift
@@ -144,7 +145,8 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             lab = labels[v]
             dv = dist[v]
             if want_waypoints:
-                _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc)
+                _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc,
+                                   row0, col0)
             dn = dist[v - pw]
             de = dist[v + 1]
             ds = dist[v + pw]
@@ -194,13 +196,13 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
 
 
 @nb.njit(cache=True, nogil=True)
-def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc):
+def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc, row0, col0):
     """The first point after the site on v's shortest path: v itself where an octile
     path from the site's cell to v is free (the site sees v), else the first waypoint
     of a shortest-path predecessor (the first in direction order), which behind a
     corner is a cell on the ray from the site past that corner."""
-    vr = v // pw - 1
-    vc = v % pw - 1
+    vr = v // pw - 1 + row0
+    vc = v % pw - 1 + col0
     sr = int(math.floor(site_rc[lab, 0] + 0.5))
     sc = int(math.floor(site_rc[lab, 1] + 0.5))
     ar = abs(vr - sr)
@@ -266,12 +268,12 @@ def fixed_point_shift(free_cells: int) -> int:
 
 
 def run_queue(dist, labels, pw, shift, seeds, seed_keys, push_ties, waypoint, site_rc,
-              want_waypoints, capacity):
+              want_waypoints, capacity, row0=0, col0=0):
     """``grow`` until done, enlarging the buckets whenever it asks."""
     buckets, blen = bucket_store(capacity, dist.shape[0])
     cursor = np.zeros(4, dtype=np.int64)
     while grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-               waypoint, site_rc, want_waypoints):
+               waypoint, site_rc, want_waypoints, row0, col0):
         buckets = enlarge(buckets)
 
 

@@ -171,25 +171,9 @@ class Step:
     cost: float                  # H at ``positions``
 
 
-@dataclass(frozen=True)
-class CoverageRun:
-    """A whole run. Index t of ``positions`` and ``cost`` is the state after t steps."""
-
-    grid: GridMap
-    positions: np.ndarray          # (T + 1, N, 2) world metres
-    cost: np.ndarray               # (T + 1,) locational cost H
-    goals: np.ndarray              # (T, N, 2)
-    moved: np.ndarray              # (T, N) metres travelled per step
-    paths: tuple                   # (T,) tuples of (k, 2) polylines, one per robot
-    partition: Partition           # at the final positions
-    converged: bool
-    converged_step: int | None     # first step t from which no robot moved more than tol
-    best_step: int                 # step with the lowest H
-    dt: float
-    detection: np.ndarray | None = None         # (T + 1,) with a Sensing model
-    covered_fraction: np.ndarray | None = None  # (T + 1,) with a Sensing model
-    settings: dict = field(default_factory=dict)
-    timings: dict = field(default_factory=dict)
+class Trajectory:
+    """What runs have in common: ``positions`` (T + 1, N, 2), ``cost`` (T + 1,),
+    ``best_step`` and ``dt``."""
 
     @property
     def steps(self) -> int:
@@ -210,6 +194,27 @@ class CoverageRun:
     @property
     def best_cost(self) -> float:
         return float(self.cost[self.best_step])
+
+
+@dataclass(frozen=True)
+class CoverageRun(Trajectory):
+    """A whole run. Index t of ``positions`` and ``cost`` is the state after t steps."""
+
+    grid: GridMap
+    positions: np.ndarray          # (T + 1, N, 2) world metres
+    cost: np.ndarray               # (T + 1,) locational cost H
+    goals: np.ndarray              # (T, N, 2)
+    moved: np.ndarray              # (T, N) metres travelled per step
+    paths: tuple                   # (T,) tuples of (k, 2) polylines, one per robot
+    partition: Partition           # at the final positions
+    converged: bool
+    converged_step: int | None     # first step t from which no robot moved more than tol
+    best_step: int                 # step with the lowest H
+    dt: float
+    detection: np.ndarray | None = None         # (T + 1,) with a Sensing model
+    covered_fraction: np.ndarray | None = None  # (T + 1,) with a Sensing model
+    settings: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
 
 
 class Coverage:

@@ -26,6 +26,36 @@ DIRECTIONS = np.array([[-1, 0], [0, 1], [1, 0], [0, -1],
 DIAGONAL_SIDES = np.array([[0, 1], [2, 1], [2, 3], [0, 3]], dtype=np.int64)
 
 
+@nb.njit(cache=True, nogil=True)
+def neighbour(v, d, pw):
+    """Flat index of the neighbour of ``v`` in direction code ``d`` (N, E, S, W, NE,
+    SE, SW, NW) in a padded grid of width ``pw``."""
+    if d == 0:
+        return v - pw
+    if d == 1:
+        return v + 1
+    if d == 2:
+        return v + pw
+    if d == 3:
+        return v - 1
+    if d == 4:
+        return v - pw + 1
+    if d == 5:
+        return v + pw + 1
+    if d == 6:
+        return v + pw - 1
+    return v - pw - 1
+
+
+@nb.njit(cache=True, nogil=True)
+def diagonal_sides(v, d, pw):
+    """The two cells beside the diagonal step from ``v`` in direction ``d`` (4..7): the
+    step is legal only where both are free."""
+    side_a = v - pw if (d == 4 or d == 7) else v + pw
+    side_b = v + 1 if (d == 4 or d == 5) else v - 1
+    return side_a, side_b
+
+
 def offsets(padded_width: int) -> np.ndarray:
     """Flat offsets of the eight direction codes in a padded grid."""
     return DIRECTIONS[:, 0] * padded_width + DIRECTIONS[:, 1]

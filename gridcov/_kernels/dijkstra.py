@@ -27,7 +27,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .common import SQRT2
+from .common import SQRT2, diagonal_sides, neighbour
 
 MAX_SHIFT = 44
 UNREACHED = np.int64(np.iinfo(np.int64).max)
@@ -212,22 +212,7 @@ def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, si
         waypoint[1, v] = vc
         return
     for d in range(8):
-        if d == 0:
-            n = v + pw       # the step n -> v goes north (row - 1)
-        elif d == 1:
-            n = v - 1        # east
-        elif d == 2:
-            n = v - pw       # south
-        elif d == 3:
-            n = v + 1        # west
-        elif d == 4:
-            n = v + pw - 1   # north-east
-        elif d == 5:
-            n = v - pw - 1   # south-east
-        elif d == 6:
-            n = v - pw + 1   # south-west
-        else:
-            n = v + pw + 1   # north-west
+        n = neighbour(v, d ^ 2, pw)   # d ^ 2 is the opposite direction: the step n -> v goes d
         dn = dist[n]
         if dn < 0 or labels[n] != lab:
             continue
@@ -238,8 +223,7 @@ def _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, si
             if dn + diagonal != dv:
                 continue
             # the corner rule, seen from n: the two cells beside the step n -> v
-            side_a = n - pw if (d == 4 or d == 7) else n + pw
-            side_b = n + 1 if (d == 4 or d == 5) else n - 1
+            side_a, side_b = diagonal_sides(n, d, pw)
             if dist[side_a] < 0 or dist[side_b] < 0:
                 continue
         waypoint[0, v] = waypoint[0, n]

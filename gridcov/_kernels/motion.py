@@ -12,7 +12,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .common import segment_is_free
+from .common import diagonal_sides, neighbour, segment_is_free
 
 SQRT2 = math.sqrt(2.0)
 
@@ -57,27 +57,11 @@ def trace_to_site(labels, dist, pw, start, out):
         best = -1
         best_key = np.inf
         for d in range(8):
-            if d == 0:
-                nb_ = cur - pw
-            elif d == 1:
-                nb_ = cur + 1
-            elif d == 2:
-                nb_ = cur + pw
-            elif d == 3:
-                nb_ = cur - 1
-            elif d == 4:
-                nb_ = cur - pw + 1
-            elif d == 5:
-                nb_ = cur + pw + 1
-            elif d == 6:
-                nb_ = cur + pw - 1
-            else:
-                nb_ = cur - pw - 1
+            nb_ = neighbour(cur, d, pw)
             if labels[nb_] != lab or not dist[nb_] < dc:
                 continue
             if d >= 4:
-                side_a = cur - pw if (d == 4 or d == 7) else cur + pw
-                side_b = cur + 1 if (d == 4 or d == 5) else cur - 1
+                side_a, side_b = diagonal_sides(cur, d, pw)
                 if labels[side_a] < 0 or labels[side_b] < 0:
                     continue
                 key = dist[nb_] + SQRT2

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .common import diagonal_sides, neighbour
+
 # Columns of the ``sums`` array filled by accumulate_moments.
 COUNT, MASS, MASS_ROW, MASS_COL, MASS_D2 = range(5)
 N_MOMENTS = 5
@@ -165,27 +167,11 @@ def second_distance(labels, dist, pw, resolution, seeds, seed_keys, out, buckets
             lab = labels[v]
             dv = out[v]
             for d in range(8):
-                if d == 0:
-                    u = v - pw
-                elif d == 1:
-                    u = v + 1
-                elif d == 2:
-                    u = v + pw
-                elif d == 3:
-                    u = v - 1
-                elif d == 4:
-                    u = v - pw + 1
-                elif d == 5:
-                    u = v + pw + 1
-                elif d == 6:
-                    u = v + pw - 1
-                else:
-                    u = v - pw - 1
+                u = neighbour(v, d, pw)
                 if labels[u] != lab:
                     continue
                 if d >= 4:
-                    side_a = v - pw if (d == 4 or d == 7) else v + pw
-                    side_b = v + 1 if (d == 4 or d == 5) else v - 1
+                    side_a, side_b = diagonal_sides(v, d, pw)
                     if labels[side_a] < 0 or labels[side_b] < 0:
                         continue
                     nd = dv + sqrt2 * resolution
@@ -213,28 +199,12 @@ def boundary_candidates(labels, dist, pw, resolution, out_cells, out_keys):
             continue
         best = np.inf
         for d in range(8):
-            if d == 0:
-                u = v - pw
-            elif d == 1:
-                u = v + 1
-            elif d == 2:
-                u = v + pw
-            elif d == 3:
-                u = v - 1
-            elif d == 4:
-                u = v - pw + 1
-            elif d == 5:
-                u = v + pw + 1
-            elif d == 6:
-                u = v + pw - 1
-            else:
-                u = v - pw - 1
+            u = neighbour(v, d, pw)
             lu = labels[u]
             if lu < 0 or lu == lab:
                 continue
             if d >= 4:
-                side_a = v - pw if (d == 4 or d == 7) else v + pw
-                side_b = v + 1 if (d == 4 or d == 5) else v - 1
+                side_a, side_b = diagonal_sides(v, d, pw)
                 if labels[side_a] < 0 or labels[side_b] < 0:
                     continue
                 cand = dist[u] + sqrt2 * resolution

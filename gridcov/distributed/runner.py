@@ -18,7 +18,7 @@ import numpy as np
 
 from .._kernels.common import padded_state
 from .._validate import as_points, choice, fraction, positive_int, positive_number, readonly
-from ..coverage import CENTROID_LAWS, start_positions
+from ..coverage import CENTROID_LAWS, Trajectory, start_positions
 from ..density import as_density
 from ..errors import InputError, describe
 from ..grid import GridMap
@@ -32,7 +32,7 @@ KNOWLEDGE = ("known", "sensed")
 
 
 @dataclass(frozen=True)
-class DistributedRun:
+class DistributedRun(Trajectory):
     """A distributed run. Index t of ``positions``, ``cost`` and ``alive`` is the state after
     t steps; per-step arrays (T, N) are indexed by step and robot. Shaped like
     :class:`gridcov.CoverageRun` where the two overlap."""
@@ -62,26 +62,6 @@ class DistributedRun:
     deliveries: dict | None = None  # record=True: delivery id -> medium.Delivery
     settings: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
-
-    @property
-    def steps(self) -> int:
-        return len(self.positions) - 1
-
-    @property
-    def times(self) -> np.ndarray:
-        return np.arange(len(self.positions)) * self.dt
-
-    @property
-    def final_positions(self) -> np.ndarray:
-        return self.positions[-1]
-
-    @property
-    def best_positions(self) -> np.ndarray:
-        return self.positions[self.best_step]
-
-    @property
-    def best_cost(self) -> float:
-        return float(self.cost[self.best_step])
 
     def message_summary(self) -> dict:
         """Means per live robot per step: messages and bytes sent and received, copies lost."""

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import config
 from ._kernels import common, dijkstra, incremental
+from ._parallel import map_tasks, worker_count
 from ._validate import readonly
 from .density import as_density
 from .grid import GridMap
@@ -79,8 +81,12 @@ class IncrementalPartition:
         h, w = grid.shape
         pw = w + 2
         boxes = np.ascontiguousarray(last.bounding_boxes, dtype=np.int64)
-        holes = incremental.refill(self._dist, self._labels, pw, self._shift, obstacle_table(grid),
-                                   boxes, moved, cells)
+        # moved robots' old cells are disjoint: two groups of about equal box area are
+        # refilled, and their frontiers found, on two threads (the kernels release the GIL)
+        groups = _halves(moved, boxes)
+        table = obstacle_table(grid)
+        holes = sum(map_tasks(lambda group: incremental.refill(self._dist, self._labels, pw, self._shift,
+                                                               table, boxes, group, cells), groups))
         new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
         for k, s in zip(np.flatnonzero(moved), new_sites):
             if self._dist[s] != 0 or not (0 <= self._labels[s] < k):
@@ -88,12 +94,24 @@ class IncrementalPartition:
                 self._labels[s] = k
         if self._marks is None:
             self._marks = np.zeros(self._dist.shape[0], dtype=np.uint8)
-        found = np.empty(self._dist.shape[0], dtype=np.int64)
-        n = incremental.frontier(self._dist, self._labels, pw, h, w, boxes, moved, new_sites,
-                                 self._marks, found)
+
+        def find(task):
+            group, extra = task
+            # room for every cell of the group's boxes grown by one, and the extra cells
+            grown = (boxes[group, 1] - boxes[group, 0] + 3) * (boxes[group, 3] - boxes[group, 2] + 3)
+            room = min(self._dist.shape[0], int(grown[boxes[group, 1] >= 0].sum())) + len(extra) + 1
+            found = np.empty(room, dtype=np.int64)
+            # a cell both threads list is harmless: a second seed pops and lowers nothing
+            n = incremental.frontier(self._dist, self._labels, pw, h, w, boxes, group, extra,
+                                     self._marks, found)
+            return found[:n]
+
+        extras = [new_sites] + [np.empty(0, dtype=np.int64)] * (len(groups) - 1)
+        found = np.concatenate(map_tasks(find, list(zip(groups, extras))))
+        n = len(found)
         seeds = np.empty(n, dtype=np.int64)
         keys = np.empty(n, dtype=np.int64)
-        incremental.sort_by_bucket(found[:n], self._dist, self._shift, seeds, keys)
+        incremental.sort_by_bucket(found, self._dist, self._shift, seeds, keys)
         dijkstra.run_queue(self._dist, self._labels, pw, self._shift, seeds, keys, True,
                            np.zeros((2, 1)), np.zeros((1, 2)), False,
                            capacity=max(4096, 16 * (h + w)))
@@ -115,6 +133,19 @@ class IncrementalPartition:
                          _dist_flat=dist)
         self._last = part
         return part
+
+
+def _halves(moved: np.ndarray, boxes: np.ndarray) -> list:
+    """The moved robots in one group, or two of about equal bounding-box area when both
+    cores are there and the work is worth a second thread."""
+    area = np.where(moved, (boxes[:, 1] - boxes[:, 0] + 1) * (boxes[:, 3] - boxes[:, 2] + 1), 0)
+    area[boxes[:, 1] < 0] = 0
+    if worker_count() < 2 or area.sum() < config.SPLIT_MIN_CELLS // 4:
+        return [moved]
+    order = np.flatnonzero(moved)
+    cut = order[np.searchsorted(np.cumsum(area[order]), area.sum() / 2)]
+    first = moved & (np.arange(len(moved)) <= cut)
+    return [first, moved & ~first]
 
 
 __all__ = ["IncrementalPartition", "obstacle_table"]

@@ -84,3 +84,21 @@ def test_obstacle_table_counts_boxes():
         c0, c1 = np.sort(rng.integers(0, 23, 2))
         count = table[r1 + 1, c1 + 1] - table[r0, c1 + 1] - table[r1 + 1, c0] + table[r0, c0]
         assert count == (~grid.free[r0:r1 + 1, c0:c1 + 1]).sum()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_two_thread_update_matches_fresh_partitions(seed, monkeypatch):
+    """With the threshold at 0, refill and frontier run as two groups on two threads
+    (and fresh partitions as two halves); the results still match bit for bit."""
+    monkeypatch.setattr(gridcov.config, "SPLIT_MIN_CELLS", 0)
+    rng = np.random.default_rng(seed)
+    grid = GridMap(rng.random((70, 90)) < 0.8, resolution=0.1).largest_component()
+    positions = gridcov.start_positions(grid, 14, "random", seed=seed)
+    parts = IncrementalPartition(grid)
+    for _ in range(6):
+        part = parts.update(positions)
+        monkeypatch.setattr(gridcov.config, "SPLIT_MIN_CELLS", 1 << 62)
+        assert_same(part, gridcov.geodesic_voronoi(grid, positions))
+        monkeypatch.setattr(gridcov.config, "SPLIT_MIN_CELLS", 0)
+        new = positions + rng.normal(0, 0.25, positions.shape)
+        positions = np.where(grid.is_free(new)[:, None], new, positions)

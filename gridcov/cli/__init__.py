@@ -18,6 +18,7 @@ from .info import info
 from .partition import partition
 from .render import render
 from .run import run
+from .sweep import sweep
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -30,10 +31,11 @@ def cli():
       gridcov info maps/ros/willow_2010/willow-2010-02-18-0.10.yaml
       gridcov run maps/ros/willow_2010/willow-2010-02-18-0.10.yaml --robots 12 --out runs/willow
       gridcov run examples/paper_experiment.toml
+      gridcov sweep examples/sweep_bundled_maps.toml
     """
 
 
-for command in (run, partition, info, render):
+for command in (run, sweep, partition, info, render):
     cli.add_command(command)
 
 

@@ -82,7 +82,7 @@ class ProgressLine:
         if event != self.event:
             self.finish()
             self.event = event
-        what = "step" if event == "step" else "drawing"
+        what = {"step": "step", "render": "drawing"}.get(event, event)
         text = f"{self.label}: {what} {done}/{total}  {detail}  {time.perf_counter() - self.t0:.1f} s"
         if self.tty:
             self.stream.write("\r" + text.ljust(78)[:200])

@@ -7,6 +7,7 @@ import logging
 import os
 import shutil
 import signal
+import subprocess
 import sys
 
 import numpy as np
@@ -20,7 +21,7 @@ from gridcov.errors import OutputExistsError
 from gridcov.runner import read_summary
 from gridcov.scenario import ScenarioError
 
-from conftest import MAPS
+from conftest import MAPS, ROOT
 from worlds import u_world
 
 distributed = pytest.importorskip("distributed")
@@ -445,3 +446,32 @@ def test_cli_errors_exit_2_with_one_line(tmp_path, u_map, capsys, monkeypatch, e
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count("\n") == 1
     assert not sweeps.read_parts(tmp_path / "out")
+
+
+def test_sigterm_stops_the_sweep_with_143_keeping_every_finished_row(tmp_path, client):
+    """A real process, a real signal; the next run finishes the rest."""
+    path = write_sweep(tmp_path, f"""
+[motion]
+iterations = 25
+tol = 0.0
+[sweep]
+dir = "out"
+maps = ["{MAZE}"]
+robots = [8]
+seeds = {list(range(12))}
+""")
+    argv = [sys.executable, "-m", "gridcov", "sweep", str(path), "--workers", "2"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    with subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path) as proc:
+        for line in proc.stderr:
+            if "tasks 2/12" in line:
+                proc.send_signal(signal.SIGTERM)
+                break
+        rest = proc.stderr.read().splitlines()
+        assert proc.wait(timeout=120) == 143
+    assert rest[-1].startswith("gridcov sweep: interrupted by SIGTERM after ")
+    finished = int(rest[-1].split(" after ")[1].split(" of ")[0])
+    assert 2 <= finished < 12 and len(sweeps.read_parts(tmp_path / "out")) == finished
+    resumed = sweeps.run_sweep(sweeps.load_sweep(path), client=client)
+    assert len(resumed.skipped) == finished and len(resumed.computed) == 12 - finished
+    assert len(resumed.rows) == 12 and all(r["status"] == "ok" for r in resumed.rows)

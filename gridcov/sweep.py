@@ -48,7 +48,9 @@ result row; with ``outputs = true`` it writes the full run folder with
 :func:`gridcov.runner.run_scenario` into ``<sweep dir>/runs/<task id>/`` (an interrupted
 folder is resumed, a finished one is read back). Workers run each task on one thread
 (``gridcov.config.THREADS = 1``: the cluster gives the parallelism) and share numba's
-on-disk cache; each worker loads the kernels once when it starts.
+on-disk cache; each worker loads the kernels once when it starts. The local cluster's
+workers run without Dask's ``MALLOC_TRIM_THRESHOLD_``, which slows gridcov's runs by
+20-25 % (see :mod:`gridcov._dask`).
 
 **The sweep folder**::
 
@@ -68,7 +70,8 @@ on; failed tasks are retried only when asked (``retry_failed=True``, ``--retry-f
 A worker that dies mid-task loses nothing either: Dask reschedules its tasks on the other
 workers (a task that kills three workers is recorded as failed). The folder is written
 by the client; with ``outputs = true`` the workers write the run folders, so they must see
-the sweep folder at the same path (a shared file system), as they must see the maps.
+the sweep folder at the same path (a shared file system), as they must see the maps. Run
+one client per sweep folder at a time (a second one would only repeat work).
 
 **Results**: one row per task with its inputs (``map``, ``density``, ``robots``, ``start``,
 ``method``, ``centroid``, ``iterations``, ``seed``, ``max_speed``, ``dt``, ``tol``,

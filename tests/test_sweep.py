@@ -475,3 +475,42 @@ seeds = {list(range(12))}
     resumed = sweeps.run_sweep(sweeps.load_sweep(path), client=client)
     assert len(resumed.skipped) == finished and len(resumed.computed) == 12 - finished
     assert len(resumed.rows) == 12 and all(r["status"] == "ok" for r in resumed.rows)
+
+
+def test_a_task_resumes_its_interrupted_run_folder(tmp_path, u_map):
+    """What a worker does with outputs = true when a killed sweep left a partial folder."""
+    from gridcov.runner import RunInterrupted, run_scenario
+
+    grid = sweeps.load_sweep(small_sweep(tmp_path, u_map, robots="[3]", seeds="[0]",
+                                         extra="[output]\nanimation = false"))
+    scenario = grid.tasks[0].scenario
+    folder = tmp_path / "runs" / grid.tasks[0].id
+
+    def stop(event, done, total, detail):
+        if event == "step" and done == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted):
+        run_scenario(scenario, folder, progress=stop)
+    assert read_summary(folder)["status"] == "partial"
+    row = sweeps.run_task(scenario, folder)
+    summary = read_summary(folder)
+    assert summary["status"] == "complete" and len(summary["sessions"]) == 2
+    inputs = {**grid.tasks[0].inputs, "map_path": str(scenario.map.path)}
+    assert_row_is_run({**inputs, **row}, library_run(inputs))
+
+
+def test_the_example_sweep_is_valid():
+    grid = sweeps.load_sweep(ROOT / "examples" / "sweep_bundled_maps.toml")
+    assert grid.describe() == "150 tasks: 5 maps x 3 robot counts x 2 starts x 5 seeds"
+    assert grid.axes["map"] == ["office", "maze", "willow", "intel", "64room"]
+    assert grid.dir == ROOT / "sweeps" / "bundled_maps"
+
+
+@pytest.mark.slow
+def test_the_example_sweep_runs(tmp_path, client):
+    result = sweeps.run_sweep(sweeps.load_sweep(ROOT / "examples" / "sweep_bundled_maps.toml"), tmp_path,
+                              client=client)
+    assert len(result.rows) == 150 and not result.failed
+    for row in result.rows[::15]:
+        assert_row_is_run(row, library_run(row))

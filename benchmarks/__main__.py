@@ -5,8 +5,8 @@
 Sections: partitions (gridcov's engines against scipy, scikit-image and scikit-fmm),
 lloyd (one controller step against the same step in scipy + numpy; whole runs),
 incremental (updates against fresh partitions), cores (the second core), compile
-(numba compile and cache-load time), memory (peak bytes per cell), scaling (fitted
-exponents from the partition rows).
+(numba compile and cache-load time), memory (peak bytes per cell), sweep (Dask's cost per
+task and the speed-up of a local cluster), scaling (fitted exponents from the partition rows).
 """
 
 import argparse
@@ -19,7 +19,7 @@ import numpy as np
 
 from . import suite
 
-SECTIONS = ("partitions", "lloyd", "incremental", "cores", "compile", "memory")
+SECTIONS = ("partitions", "lloyd", "incremental", "cores", "compile", "memory", "sweep")
 
 
 def main():

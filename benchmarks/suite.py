@@ -324,6 +324,48 @@ def section_memory(quick: bool, repeats: int) -> list:
     return rows
 
 
+# -- sweeps ----------------------------------------------------------------------------------
+def section_sweep(quick: bool, repeats: int) -> list:
+    """What Dask costs per task and what its workers buy: the same tasks one after another
+    in this process (``gridcov.sweep.run_task``, one thread, as in a worker), then as sweeps
+    on local clusters of 1 and 2 workers, timed from the first task sent to the last row
+    written (the cluster's start-up apart). ``overhead_per_task_s``: the workers' time beyond
+    the serial time, per task (Dask's cost, plus contention between workers). Small tasks
+    show the cost per task, larger ones the speed-up."""
+    from gridcov import sweep as sweeps
+
+    cases = [("office", ROOT / "maps/office.yaml", 8, 15, 12 if quick else 40),
+             ("willow", REAL_MAPS["willow (ROS, 0.1 m)"], 32, 60, 4 if quick else 12)]
+    rows = []
+    threads = config.THREADS
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, path, robots, steps, count in cases:
+            folder = Path(tmp) / name
+            folder.mkdir()
+            (folder / "sweep.toml").write_text(
+                f"[motion]\niterations = {steps}\ntol = 0.0\n[sweep]\nmaps = [\"{path}\"]\nrobots = [{robots}]\n"
+                f"seeds = {list(range(count))}\n")
+            grid = sweeps.load_sweep(folder / "sweep.toml")
+            label = f"{count} tasks: {name}, {robots} robots, {steps} steps"
+            config.THREADS = 1
+            try:
+                sweeps.run_task(grid.tasks[0].scenario)       # warm-up, as the workers'
+                t0 = time.perf_counter()
+                for task in grid.tasks:
+                    sweeps.run_task(task.scenario)
+                serial = time.perf_counter() - t0
+            finally:
+                config.THREADS = threads
+            rows.append({"case": f"{label}, one after another here", "seconds": serial, "per_task_s": serial / count})
+            for workers in (1, 2):
+                result = sweeps.run_sweep(grid, folder / f"workers{workers}", workers=workers)
+                rows.append({"case": f"{label}, local cluster of {workers}", "seconds": result.tasks_s,
+                             "per_task_s": result.tasks_s / count,
+                             "overhead_per_task_s": (result.tasks_s * workers - serial) / count,
+                             "speedup": serial / result.tasks_s, "startup_s": result.seconds - result.tasks_s})
+    return rows
+
+
 # -- scaling ---------------------------------------------------------------------------------
 def section_scaling(partition_rows: list) -> list:
     rows = []

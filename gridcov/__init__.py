@@ -6,13 +6,13 @@ from .errors import (CellLimitError, DensityError, GridcovError, InputError, Map
 from .grid import GridMap
 from .maps import load_map, save_map
 from .partition import Partition, geodesic_voronoi
-from .coverage import Coverage, CoverageRun, Sensing, lloyd, start_positions
+from .coverage import Coverage, CoverageRun, Sensing, StopRule, lloyd, start_positions
 from .deployment import Assignment, Deployment, assign_goals, deploy
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "GridMap", "load_map", "save_map", "distributed", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing",
+    "GridMap", "load_map", "save_map", "distributed", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing", "StopRule",
     "start_positions", "deploy", "Deployment", "assign_goals", "Assignment", "density", "synthetic", "config",
     "GridcovError", "InputError", "MapFormatError", "MapFileError", "SiteError",
     "DensityError", "CellLimitError", "OutputExistsError", "GridcovWarning", "__version__",

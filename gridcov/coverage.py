@@ -171,6 +171,56 @@ class Step:
     cost: float                  # H at ``positions``
 
 
+class StopRule:
+    """When a run stops; the one rule for the library, ``gridcov run``, sweeps and
+    distributed runs.
+
+    * **settled**: no robot moved more than ``tol`` in ``patience`` steps in a row;
+    * **cycle**: the robots stand exactly where they stood two or more steps before (a
+      grid Lloyd can hop between the same cells for ever, and would never settle);
+    * otherwise the run goes on until its step budget ends.
+
+    Feed it every step with :meth:`update`; it returns True when the run should stop.
+    """
+
+    def __init__(self, tol: float, patience: int, start):
+        self.tol = tol
+        self.patience = patience
+        self.steps = 0
+        self.still = 0
+        self.cycle: tuple | None = None     # (step it returned to, period)
+        self._seen = {np.asarray(start, dtype=np.float64).tobytes(): 0}
+
+    def update(self, max_moved: float, positions) -> bool:
+        """Record a step after which no robot moved more than ``max_moved`` and the
+        robots stand at ``positions``; True when the run should stop here."""
+        self.steps += 1
+        self.still = self.still + 1 if max_moved <= self.tol else 0
+        if self.settled:
+            return True
+        key = np.asarray(positions, dtype=np.float64).tobytes()
+        earlier = self._seen.get(key)
+        if earlier is not None and self.steps - earlier >= 2:
+            self.cycle = (earlier, self.steps - earlier)
+            return True
+        self._seen[key] = self.steps
+        return False
+
+    @property
+    def settled(self) -> bool:
+        return self.still >= self.patience
+
+    @property
+    def converged_step(self) -> int | None:
+        """The first step from which no robot moved more than ``tol``, once settled."""
+        return self.steps - self.still if self.settled else None
+
+    @property
+    def reason(self) -> str:
+        """``"settled"``, ``"cycle"`` or ``"steps"`` (still going, or out of steps)."""
+        return "settled" if self.settled else "cycle" if self.cycle is not None else "steps"
+
+
 class Trajectory:
     """What runs have in common: ``positions`` (T + 1, N, 2), ``cost`` (T + 1,),
     ``best_step`` and ``dt``."""
@@ -215,6 +265,8 @@ class CoverageRun(Trajectory):
     covered_fraction: np.ndarray | None = None  # (T + 1,) with a Sensing model
     settings: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    stop_reason: str = "steps"     # "settled", "cycle" (see StopRule) or "steps"
+    cycle: tuple | None = None     # (step the robots came back to, period) when cycling
 
 
 class Coverage:
@@ -302,14 +354,13 @@ class Coverage:
         return None if self.max_speed is None else self.max_speed * self.dt
 
     def run(self, iterations: int) -> CoverageRun:
-        """Step until converged (no robot moved more than ``tol`` for ``patience`` steps
-        in a row) or ``iterations`` steps were taken."""
+        """Step until the robots settle or cycle (see :class:`StopRule`) or
+        ``iterations`` steps were taken."""
         iterations = positive_int(iterations, "iterations", allow_zero=True)
         t_start = time.perf_counter()
         positions = [self._positions.copy()]
         costs, goals, moved, paths, detection, covered = [], [], [], [], [], []
-        still = 0
-        converged_step = None
+        rule = StopRule(self.tol, self.patience, self._positions)
         step_times = []
         for _ in range(iterations):
             t0 = time.perf_counter()
@@ -321,10 +372,9 @@ class Coverage:
             moved.append(step.moved)
             paths.append(step.paths)
             positions.append(step.new_positions)
-            still = still + 1 if step.moved.max(initial=0.0) <= self.tol else 0
-            if still >= self.patience:
-                converged_step = self.index - still
+            if rule.update(step.moved.max(initial=0.0), step.new_positions):
                 break
+        converged_step = rule.converged_step
         final = self.partition
         costs.append(final.cost)
         self._record_sensing(final, detection, covered)
@@ -347,6 +397,8 @@ class Coverage:
             settings=self.settings(),
             timings={"total_s": time.perf_counter() - t_start,
                      "step_median_s": float(np.median(step_times)) if step_times else 0.0},
+            stop_reason=rule.reason,
+            cycle=rule.cycle,
         )
 
     def _record_sensing(self, part, detection, covered):
@@ -393,7 +445,9 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     dt : float
         Seconds per step.
     tol, patience : float, int
-        Converged when no robot moved more than ``tol`` metres for ``patience`` steps.
+        Converged when no robot moved more than ``tol`` metres for ``patience`` steps;
+        a run whose robots come back to where they stood before stops too (a cycle; see
+        :class:`StopRule`), not converged.
     sensing : Sensing, optional
         Also report the paper's detection value and the covered fraction per step.
     incremental : bool
@@ -545,6 +599,6 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     return new, moved * res, paths
 
 
-__all__ = ["Coverage", "CoverageRun", "Step", "Sensing", "lloyd", "start_positions",
+__all__ = ["Coverage", "CoverageRun", "Step", "Sensing", "StopRule", "Trajectory", "lloyd", "start_positions",
            "project_to_cells", "project_goals", "move", "walk", "geodesic_gradient",
            "CENTROID_LAWS", "START_MODES"]

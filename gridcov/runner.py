@@ -44,7 +44,7 @@ import numpy as np
 from . import __version__
 from . import density as densities
 from ._atomic import atomic_path, write_text
-from .coverage import Coverage, CoverageRun, Sensing, start_positions
+from .coverage import Coverage, CoverageRun, Sensing, StopRule, start_positions
 from .deployment import Drive, plan_deployment
 from .errors import GridcovError, InputError, OutputExistsError
 from .grid import GridMap
@@ -258,14 +258,12 @@ class Record:
         del self.positions[self.steps + 1:]
         del self.steps_data[len(self.positions) - 1:]
 
-    def still(self, tol: float) -> int:
-        """Steps in a row at the end in which no robot moved more than ``tol``."""
-        count = 0
-        for data in reversed(self.steps_data):
-            if data[2].max(initial=0.0) > tol:
-                break
-            count += 1
-        return count
+    def stop_rule(self, tol: float, patience: int) -> StopRule:
+        """The stopping rule as it stands after the recorded steps (replayed)."""
+        rule = StopRule(tol, patience, self.positions[0])
+        for data, positions in zip(self.steps_data, self.positions[1:]):
+            rule.update(data[2].max(initial=0.0), positions)
+        return rule
 
     # arrays
     def array(self, index: int) -> np.ndarray:
@@ -592,12 +590,13 @@ def _execute(out: Path, inputs: Inputs, record: Record, summary: dict, progress:
         team = inputs.controller(record.positions[-1])
         team.index = record.steps
         last_save = time.perf_counter()
-        still = record.still(motion.tol)
-        while record.final is None and still < motion.patience and record.steps < motion.iterations:
+        rule = record.stop_rule(motion.tol, motion.patience)
+        stop = record.steps > 0 and (rule.settled or rule.cycle is not None)
+        while record.final is None and not stop and record.steps < motion.iterations:
             ts = time.perf_counter()
             step = team.step()
             record.add(step, inputs.sensing, time.perf_counter() - ts)
-            still = still + 1 if step.moved.max(initial=0.0) <= motion.tol else 0
+            stop = rule.update(step.moved.max(initial=0.0), step.new_positions)
             if progress is not None:
                 progress("step", record.steps, motion.iterations,
                          f"H {step.cost:.4g}, max move {step.moved.max(initial=0.0):.3g} m")
@@ -611,8 +610,8 @@ def _execute(out: Path, inputs: Inputs, record: Record, summary: dict, progress:
             record.final = (final.cost, sensing.detection(final) if sensing else math.nan,
                             sensing.covered_fraction(final) if sensing else math.nan)
         goals = team.goals(final)
-        converged_step = record.steps - still if still >= motion.patience else None
-        run = _coverage_run(inputs, record, final, converged_step, team)
+        converged_step = rule.converged_step
+        run = _coverage_run(inputs, record, final, converged_step, team, rule)
         tw = time.perf_counter()
         _checkpoint(out, record, summary, "all steps done; writing outputs")
         _write_data(out, inputs, record, final, goals)
@@ -645,11 +644,15 @@ def _execute(out: Path, inputs: Inputs, record: Record, summary: dict, progress:
     sensing = inputs.sensing
     summary.update({
         "status": "complete",
-        "note": f"complete: {record.steps} steps, " + (f"settled at step {converged_step}" if converged_step
-                                                       is not None else "not settled"),
+        "note": f"complete: {record.steps} steps, " + (
+            f"settled at step {converged_step}" if converged_step is not None else
+            f"not settled: back at step {run.cycle[0]}'s positions, a cycle of {run.cycle[1]} steps"
+            if run.cycle is not None else "not settled"),
         "steps": record.steps, "iterations": motion.iterations, "dt_s": motion.dt,
         "duration_s": record.steps * motion.dt,
         "converged": converged_step is not None, "converged_step": converged_step,
+        "stop_reason": run.stop_reason, "cycle": None if run.cycle is None else
+        {"returned_to_step": run.cycle[0], "period": run.cycle[1]},
         "initial_cost": float(run.cost[0]), "final_cost": float(run.cost[-1]),
         "best_cost": run.best_cost, "best_step": run.best_step,
         "distance_travelled_m": float(run.moved.sum()),
@@ -675,7 +678,8 @@ def _checkpoint(out: Path, record: Record, summary: dict, note: str) -> None:
     write_summary(out, summary)
 
 
-def _coverage_run(inputs: Inputs, record: Record, final, converged_step, team: Coverage) -> CoverageRun:
+def _coverage_run(inputs: Inputs, record: Record, final, converged_step, team: Coverage,
+                  rule: StopRule) -> CoverageRun:
     cost = record.cost()
     n = len(inputs.start)
     sensing = inputs.sensing
@@ -689,7 +693,8 @@ def _coverage_run(inputs: Inputs, record: Record, final, converged_step, team: C
         covered_fraction=None if sensing is None else record.sensing_series(2),
         settings=team.settings(), timings={"total_s": float(record.array(6).sum()),
                                            "step_median_s": float(np.median(record.array(6)))
-                                           if record.steps else 0.0})
+                                           if record.steps else 0.0},
+        stop_reason=rule.reason, cycle=rule.cycle)
 
 
 def _write_data(out: Path, inputs: Inputs, record: Record, final, goals) -> None:

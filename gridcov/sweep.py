@@ -115,6 +115,7 @@ import numpy as np
 
 from . import __version__
 from ._atomic import write_text
+from .coverage import StopRule
 from .errors import GridcovError, InputError, OutputExistsError, describe
 from .maps import load_map
 from .scenario import PATH_KEYS, SCHEMA, TOP_LEVEL, Scenario, ScenarioError, _checked, boolean, check_value, \
@@ -580,28 +581,30 @@ def _compute(scenario: Scenario) -> dict:
     initial = None
     best = math.inf
     travelled = 0.0
-    steps = still = 0
-    while still < motion.patience and steps < motion.iterations:
+    rule = StopRule(motion.tol, motion.patience, inputs.start)
+    while rule.steps < motion.iterations:
         step = team.step()
-        steps += 1
         if initial is None:
             initial = step.cost
         best = min(best, step.cost)
         travelled += float(step.moved.sum())
-        still = still + 1 if step.moved.max(initial=0.0) <= motion.tol else 0
+        if rule.update(step.moved.max(initial=0.0), step.new_positions):
+            break
     final = team.partition
     initial = final.cost if initial is None else initial
     sensing = inputs.sensing
-    converged_step = steps - still if still >= motion.patience else None
-    return _metrics(initial, final.cost, min(best, final.cost), steps, converged_step,
+    return _metrics(initial, final.cost, min(best, final.cost), rule.steps, rule.converged_step,
                     None if sensing is None else sensing.covered_fraction(final),
-                    None if sensing is None else sensing.detection(final), travelled, inputs.grid.free_count)
+                    None if sensing is None else sensing.detection(final), travelled, inputs.grid.free_count,
+                    rule.reason)
 
 
-def _metrics(initial, final, best, steps, converged_step, covered, detection, distance, free_cells) -> dict:
+def _metrics(initial, final, best, steps, converged_step, covered, detection, distance, free_cells,
+             stop_reason) -> dict:
     return {"initial_cost": float(initial), "final_cost": float(final),
             "improvement": 1.0 - final / initial if initial > 0 else None, "best_cost": float(best),
             "steps": int(steps), "converged": converged_step is not None, "converged_step": converged_step,
+            "stop_reason": stop_reason,
             "covered_fraction": covered, "detection": detection, "distance_m": float(distance),
             "free_cells": int(free_cells)}
 
@@ -627,7 +630,7 @@ def _run_folder(scenario: Scenario, out: Path) -> dict:
     metrics = _metrics(summary["initial_cost"], summary["final_cost"], summary["best_cost"], summary["steps"],
                        summary["converged_step"], summary.get("final_covered_fraction"),
                        summary.get("final_detection"), summary["distance_travelled_m"],
-                       summary["inputs"]["map"]["used"]["free_cells"])
+                       summary["inputs"]["map"]["used"]["free_cells"], summary["stop_reason"])
     metrics["out_dir"] = f"runs/{out.name}"
     return metrics
 

@@ -306,3 +306,25 @@ def test_polyline_oracle_catches_collisions():
     assert not polyline_is_free(grid, np.array([[0.5, 2.5], [3.5, 2.5]]))   # through cell (1, 1)
     assert not polyline_is_free(grid, np.array([[0.5, 0.5], [-0.5, 0.5]]))  # off the map
     assert polyline_is_free(grid, np.array([[0.5, 3.5], [3.5, 3.5], [3.5, 0.5]]))
+
+
+def test_stop_rule():
+    a, b, c = np.zeros((2, 2)), np.ones((2, 2)), np.full((2, 2), 2.0)
+    rule = gridcov.StopRule(tol=0.01, patience=2, start=a)
+    assert not rule.update(1.0, b) and not rule.update(1.0, c)
+    assert rule.update(1.0, a) and rule.reason == "cycle" and rule.cycle == (0, 3)
+    assert rule.converged_step is None
+    still = gridcov.StopRule(tol=0.01, patience=2, start=a)
+    assert not still.update(1.0, b) and not still.update(0.0, b) and still.update(0.005, b)
+    assert still.reason == "settled" and still.converged_step == 1 and still.cycle is None
+
+
+def test_a_cycling_run_stops_and_says_so():
+    """On the Intel map 16 robots end hopping around a 3-step cycle: the run stops when
+    they stand where they stood before, instead of running out its 300 steps."""
+    grid = gridcov.load_map(gridcov_maps("slam/intel.yaml")).largest_component()
+    run = lloyd(grid, "random", robots=16, seed=0, max_speed=1.0, iterations=300)
+    assert run.stop_reason == "cycle" and not run.converged and run.steps < 300
+    returned, period = run.cycle
+    assert period >= 2 and run.steps - returned == period
+    np.testing.assert_array_equal(run.positions[-1], run.positions[returned])

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._kernels.common import padded_state
 from .._validate import as_points, choice, fraction, positive_int, positive_number, readonly
-from ..coverage import CENTROID_LAWS, Trajectory, start_positions
+from ..coverage import CENTROID_LAWS, StopRule, Trajectory, start_positions
 from ..density import as_density
 from ..errors import InputError, describe
 from ..grid import GridMap
@@ -62,6 +62,8 @@ class DistributedRun(Trajectory):
     deliveries: dict | None = None  # record=True: delivery id -> medium.Delivery
     settings: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    stop_reason: str = "steps"     # as gridcov.CoverageRun: "settled", "cycle" or "steps"
+    cycle: tuple | None = None
 
     def message_summary(self) -> dict:
         """Means per live robot per step: messages and bytes sent and received, copies lost."""
@@ -246,7 +248,7 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
     goals, moved, windows, attempts, compute, agent_time, known = [], [], [], [], [], [], []
     overlap, gap, mismatch, cells = [], [], [], []
     observer_s = 0.0
-    still, converged_step = 0, None
+    rule = StopRule(tol, patience, positions)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
     part = None
@@ -293,11 +295,13 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
         attempts.append(row["attempts"]), compute.append(row["compute"]), agent_time.append(row["agent"])
         known.append(row["known"] / max(1, grid.free_count))
         hist_pos.append(positions.copy())
-        if t >= settle_from:
-            still = still + 1 if row["moved"][alive].max(initial=0.0) <= tol else 0
-            if still >= patience:
-                converged_step = t + 1 - still
-                break
+        # before settle_from the step counts as a move: the team may not settle yet
+        moved_max = row["moved"][alive].max(initial=0.0) if t >= settle_from else np.inf
+        stop = rule.update(moved_max, positions)
+        if t < settle_from:
+            rule.cycle = None
+        elif stop:
+            break
     o0 = time.perf_counter()
     hist_alive.append(alive.copy())
     live = np.flatnonzero(alive)
@@ -314,7 +318,8 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
     return dict(
         positions=readonly(np.array(hist_pos)), cost=readonly(cost), goals=readonly(np.array(goals).reshape(-1, n, 2)),
         moved=stack(moved), alive=readonly(np.array(hist_alive)), partition=part,
-        converged=converged_step is not None, converged_step=converged_step, best_step=int(np.argmin(cost)),
+        converged=rule.converged_step is not None, converged_step=rule.converged_step,
+        best_step=int(np.argmin(cost)), stop_reason=rule.reason, cycle=rule.cycle,
         window_cells=stack(windows, np.int64), attempts=stack(attempts, np.int64), compute_s=compute_arr,
         agent_s=stack(agent_time), overlap_fraction=readonly(np.array(overlap)),
         gap_fraction=readonly(np.array(gap)), mismatch_fraction=readonly(np.array(mismatch)),

@@ -13,8 +13,11 @@ from .errors import InputError, describe
 def as_points(value, name: str, *, allow_empty: bool = False) -> np.ndarray:
     """Coerce a point or a sequence of points to a new (N, 2) float64 array."""
     try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
+        raw = np.asarray(value)
+        if raw.dtype.kind in "cUSV":  # complex, text, bytes: never coordinates
+            raise TypeError
+        arr = np.array(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: expected (x, y) points as an (N, 2) array of numbers, "
                          f"got {describe(value)}") from None
     if arr.ndim == 1 and arr.shape[0] == 2:
@@ -32,9 +35,12 @@ def as_cells(value, name: str) -> np.ndarray:
     """Coerce a cell or a sequence of (row, col) cells to a new (N, 2) int64 array."""
     try:
         arr = np.array(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         arr = None
-    if arr is None or not (np.issubdtype(arr.dtype, np.integer) or arr.size == 0):
+    integral = arr is not None and (np.issubdtype(arr.dtype, np.integer) or arr.size == 0)
+    if integral and arr.dtype == np.uint64 and arr.size and arr.max() > np.iinfo(np.int64).max:
+        integral = False  # would wrap to negative cells
+    if not integral:
         raise InputError(f"{name}: expected (row, col) cells as an (N, 2) array of integers, "
                          f"got {describe(value)}")
     arr = arr.astype(np.int64)
@@ -45,12 +51,29 @@ def as_cells(value, name: str) -> np.ndarray:
     return arr
 
 
+def _as_float(value) -> float | None:
+    """A real number (not a bool) as a float; None for anything else, and for an
+    integer too large for a float (which would raise OverflowError)."""
+    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
+        return None
+    try:
+        return float(value)
+    except (OverflowError, TypeError, ValueError):
+        return None
+
+
+def finite_real(value) -> bool:
+    """Is ``value`` a real number (not a bool) that a float holds finitely?"""
+    number = _as_float(value)
+    return number is not None and math.isfinite(number)
+
+
 def positive_number(value, name: str, *, allow_zero: bool = False) -> float:
     """A finite number > 0 (or >= 0 with ``allow_zero``) as a float."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    number = _as_float(value)
+    ok = number is not None and math.isfinite(number) and (number >= 0 if allow_zero else number > 0)
     if ok:
-        value = float(value)
-        ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+        value = number
     if not ok:
         bound = ">= 0" if allow_zero else "> 0"
         raise InputError(f"{name}: expected a finite number {bound}, got {describe(value)}")
@@ -59,10 +82,10 @@ def positive_number(value, name: str, *, allow_zero: bool = False) -> float:
 
 def fraction(value, name: str) -> float:
     """A finite number in [0, 1] as a float."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    number = _as_float(value)
+    ok = number is not None and 0.0 <= number <= 1.0
     if ok:
-        value = float(value)
-        ok = 0.0 <= value <= 1.0
+        value = number
     if not ok:
         raise InputError(f"{name}: expected a number between 0 and 1, got {describe(value)}")
     return value
@@ -78,6 +101,15 @@ def positive_int(value, name: str, *, allow_zero: bool = False) -> int:
         bound = ">= 0" if allow_zero else "> 0"
         raise InputError(f"{name}: expected an integer {bound}, got {describe(value)}")
     return value
+
+
+def int_choice(value, name: str, options) -> int:
+    """One of a fixed set of integers (not a bool, not an array)."""
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)) \
+            or int(value) not in options:
+        listed = ", ".join(str(o) for o in options)
+        raise InputError(f"{name}: expected one of {listed}, got {describe(value)}")
+    return int(value)
 
 
 def choice(value, name: str, options) -> str:

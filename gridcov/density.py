@@ -8,6 +8,7 @@ array; :func:`as_density` turns anything the public API accepts into one.
 
 from __future__ import annotations
 
+import math
 import weakref
 from pathlib import Path
 
@@ -75,21 +76,23 @@ def gaussian_mixture(grid: GridMap, means, *, sigma=None, cov=None, weights=None
     x, y = grid.cell_centres()
     xx, yy = np.meshgrid(x, y)
     field = np.full(grid.shape, base)
-    for m, cv, wt in zip(mu, covs, w):
-        inv = np.linalg.inv(cv)
-        dx, dy = xx - m[0], yy - m[1]
-        q = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy
-        field += wt * np.exp(-0.5 * q) / (2 * np.pi * np.sqrt(np.linalg.det(cv)))
+    # far-away means and tiny covariances overflow to inf or 0 * inf; checked just below
+    with np.errstate(over="ignore", invalid="ignore", under="ignore", divide="ignore"):
+        for m, cv, wt in zip(mu, covs, w):
+            inv = np.linalg.inv(cv)
+            dx, dy = xx - m[0], yy - m[1]
+            q = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy
+            field += wt * np.exp(-0.5 * q) / (2 * np.pi * np.sqrt(np.linalg.det(cv)))
+    if not np.isfinite(field).all():
+        raise DensityError("gaussian_mixture: the components do not give finite values on the map "
+                           "(a covariance too small for float64, or weights too large)")
     return _finish(grid, field, "gaussian_mixture")
 
 
 def from_array(grid: GridMap, values) -> np.ndarray:
     """A density from an (H, W) array of finite non-negative numbers; zeroed on obstacles."""
     _check_grid(grid)
-    try:
-        arr = np.array(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise DensityError(f"density: expected an array of numbers, got {describe(values)}") from None
+    arr = _real_array(values, "density")
     if arr.shape != grid.shape:
         raise DensityError(f"density (shape {arr.shape}) must have the same shape as the map "
                            f"(shape {grid.shape})")
@@ -108,7 +111,7 @@ def from_callable(grid: GridMap, func) -> np.ndarray:
     except Exception as exc:
         raise DensityError(f"density: calling f(x, y) on arrays of cell centres failed "
                            f"({type(exc).__name__}: {exc}); f must accept numpy arrays") from None
-    arr = np.asarray(out, dtype=np.float64)
+    arr = _real_array(out, "density f(x, y)")
     if arr.shape == ():
         arr = np.full(grid.shape, float(arr))
     if arr.shape != grid.shape:
@@ -134,11 +137,11 @@ def from_image(grid: GridMap, image, *, resize: bool = False, invert: bool = Fal
         gray = channels.mean(axis=2) / 255.0
         name = str(image)
     else:
-        gray = np.asarray(image, dtype=np.float64)
+        gray = _real_array(image, "image")
         if gray.ndim == 3:
             gray = gray.mean(axis=2)
-        if gray.ndim != 2:
-            raise DensityError(f"image: expected a 2-D or (H, W, C) array, got shape {np.shape(image)}")
+        if gray.ndim != 2 or gray.size == 0:
+            raise DensityError(f"image: expected a non-empty 2-D or (H, W, C) array, got shape {gray.shape}")
         name = "image"
     if gray.shape != grid.shape:
         if not resize:
@@ -151,6 +154,9 @@ def from_image(grid: GridMap, image, *, resize: bool = False, invert: bool = Fal
         gray = 1.0 - gray
     return _finish(grid, gray, name)
 
+
+# log10 of the largest sum the reductions may reach (float64 tops out at 1.8e308).
+_LARGEST_SUM_LOG10 = 300.0
 
 # Densities this module made or checked, by id, with the map they were checked for:
 # a controller passes the same array every step and it is checked once.
@@ -168,6 +174,18 @@ def as_density(grid: GridMap, density, name: str = "density") -> np.ndarray:
         if entry is not None and entry[0]() is density and entry[1]() is grid:
             return density
     return from_array(grid, density)
+
+
+def _real_array(values, name: str) -> np.ndarray:
+    """A float64 array from real numbers; complex, text and objects that are not numbers
+    are refused (numpy would drop an imaginary part with only a warning)."""
+    try:
+        raw = np.asarray(values)
+        if raw.dtype.kind not in "biufO":
+            raise TypeError
+        return raw.astype(np.float64, copy=False)
+    except (TypeError, ValueError, OverflowError):
+        raise DensityError(f"{name}: expected an array of numbers, got {describe(values)}") from None
 
 
 def _check_grid(grid) -> None:
@@ -188,7 +206,23 @@ def _finish(grid: GridMap, field: np.ndarray, name: str) -> np.ndarray:
     out = np.where(grid.free, field, 0.0)
     if not out.any():
         raise DensityError(f"{name}: has no mass on free space (all zero on the map's free cells)")
+    _check_magnitude(grid, out, name)
     return _remember(grid, readonly(out))
+
+
+def _check_magnitude(grid: GridMap, field: np.ndarray, name: str) -> None:
+    """Refuse values so large that the partition's sums (density times squared distance,
+    over every cell) could overflow float64. No path is longer than sqrt(2) metres-per-
+    cell times the free cells, and no cell index larger than the map's side."""
+    h, w = grid.shape
+    peak = float(field.max())
+    longest_m = math.sqrt(2.0) * grid.free_count * grid.resolution
+    factor = max(float(h), float(w), longest_m * longest_m, 1.0) * np.count_nonzero(field)
+    if math.log10(peak) + math.log10(factor) > _LARGEST_SUM_LOG10:
+        limit = 10.0 ** (_LARGEST_SUM_LOG10 - math.log10(factor))
+        raise DensityError(f"{name}: values up to {peak:g} could overflow the cost sums on this map "
+                           f"(at most {limit:.3g} here); scale the density down: a constant factor "
+                           f"changes neither the cells nor the centroids")
 
 
 def _remember(grid: GridMap, field: np.ndarray) -> np.ndarray:

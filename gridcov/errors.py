@@ -8,6 +8,7 @@ can catch either. Messages name the input, what was expected and what was found.
 from __future__ import annotations
 
 import numbers
+import reprlib
 
 import numpy as np
 
@@ -40,8 +41,22 @@ class CellLimitError(GridcovError, ValueError):
     """A map is larger than the configured cell limit (decompression bombs, memory)."""
 
 
+class MemoryLimitError(GridcovError, MemoryError):
+    """A computation would need more memory than ``config.MEMORY_BUDGET`` allows.
+
+    Raised before the large allocations are made, naming the bytes needed and the budget."""
+
+
 class OutputExistsError(GridcovError, FileExistsError):
     """An output file or folder exists and overwriting was not asked for."""
+
+
+# Bounded rendering of containers: a YAML document can nest shared lists (aliases) so
+# that a plain repr would be exponentially long.
+_short_repr = reprlib.Repr()
+_short_repr.maxlevel = 3
+_short_repr.maxlist = _short_repr.maxtuple = _short_repr.maxset = _short_repr.maxdict = 4
+_short_repr.maxstring = _short_repr.maxother = 40
 
 
 def describe(value, limit: int = 60) -> str:
@@ -50,14 +65,22 @@ def describe(value, limit: int = 60) -> str:
         return f"array of shape {value.shape} and dtype {value.dtype}"
     if isinstance(value, (bool, np.bool_)):
         return repr(bool(value))
+    if isinstance(value, int) and abs(value).bit_length() > 64:
+        return f"an integer of {abs(value).bit_length()} bits"  # repr may refuse one so long
     if isinstance(value, numbers.Number):
-        return repr(value.item() if isinstance(value, np.generic) else value)
+        try:
+            return repr(value.item() if isinstance(value, np.generic) else value)
+        except Exception:
+            return f"a {type(value).__name__} object"
     if isinstance(value, (str, bytes)):
-        text = repr(value)
-        return text if len(text) <= limit else text[: limit - 3] + "..."
+        text = repr(value[:limit])
+        return text if len(text) <= limit and len(value) <= limit else text[: limit - 3] + "..."
     if value is None:
         return "None"
-    text = repr(value)
+    try:
+        text = _short_repr.repr(value)
+    except Exception:  # a user object whose repr fails still gets a message
+        return f"a {type(value).__name__} object"
     if len(text) > limit:
         text = f"{type(value).__name__} {text[: limit - 3 - len(type(value).__name__)]}..."
     return text

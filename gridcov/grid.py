@@ -24,6 +24,15 @@ from .errors import CellLimitError, InputError, describe
 
 _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
+#: Metres per cell a map may have: wide enough for any robot, narrow enough that cell
+#: areas, squared distances and world coordinates stay normal float64 numbers.
+MIN_RESOLUTION, MAX_RESOLUTION = 1e-12, 1e12
+#: Largest world coordinate (metres) of a map's corners.
+MAX_COORDINATE = 1e15
+# Cell indices beyond this are outside any map; clipping to it keeps the float -> int64
+# cast defined for points far away.
+_FAR_CELL = float(2 ** 62)
+
 
 def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
     """Refuse a grid of more than ``max_cells`` cells (``config.MAX_CELLS`` by default)."""
@@ -33,6 +42,13 @@ def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
         raise CellLimitError(
             f"{name}: map of {shape[0]} x {shape[1]} = {cells} cells exceeds the cell limit of "
             f"{limit}; pass max_cells= or set gridcov.config.MAX_CELLS to allow it")
+
+
+def _as_array(value, name: str) -> np.ndarray:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name}: expected a 2-D array (H, W), got {describe(value)}") from None
 
 
 class GridMap:
@@ -66,20 +82,31 @@ class GridMap:
 
     def __init__(self, free, resolution: float = config.DEFAULT_RESOLUTION,
                  origin=(0.0, 0.0), *, unknown=None, name: str | None = None):
-        free_arr = np.asarray(free)
+        free_arr = _as_array(free, "free")
         if free_arr.ndim != 2 or free_arr.shape[0] == 0 or free_arr.shape[1] == 0:
             raise InputError(f"free: expected a non-empty 2-D array (H, W), got shape {free_arr.shape}")
+        check_cell_limit(free_arr.shape, "free")
         if free_arr.dtype != np.bool_:
             if not (np.issubdtype(free_arr.dtype, np.integer) and np.isin(free_arr, (0, 1)).all()):
                 raise InputError(f"free: expected a bool array (or integers 0/1), got {describe(free_arr)}")
-        check_cell_limit(free_arr.shape, "free")
         res = positive_number(resolution, "resolution")
+        if not MIN_RESOLUTION <= res <= MAX_RESOLUTION:
+            raise InputError(f"resolution: expected {MIN_RESOLUTION:g} to {MAX_RESOLUTION:g} metres "
+                             f"per cell, got {res:g}")
         org = as_points(origin, "origin")
         if org.shape[0] != 1 or not np.isfinite(org).all():
             raise InputError(f"origin: expected one finite (x, y) pair, got {describe(origin)}")
+        far = np.abs(org[0]) + np.array(free_arr.shape[::-1]) * res
+        if (far > MAX_COORDINATE).any():
+            raise InputError(f"origin: the map's corners must lie within {MAX_COORDINATE:g} m of "
+                             f"(0, 0), got origin ({org[0, 0]:g}, {org[0, 1]:g}) and an extent of "
+                             f"{free_arr.shape[1] * res:g} x {free_arr.shape[0] * res:g} m")
         unk = None
         if unknown is not None:
-            unk = np.asarray(unknown)
+            unk = _as_array(unknown, "unknown")
+            if unk.dtype != np.bool_ and not (np.issubdtype(unk.dtype, np.integer)
+                                              and np.isin(unk, (0, 1)).all()):
+                raise InputError(f"unknown: expected a bool array (or integers 0/1), got {describe(unk)}")
             if unk.shape != free_arr.shape:
                 raise InputError(f"unknown (shape {unk.shape}) must have the same shape as free "
                                  f"(shape {free_arr.shape})")
@@ -156,11 +183,12 @@ class GridMap:
         """
         pts = as_points(xy, "xy", allow_empty=True)
         h = self.shape[0]
+        if not np.isfinite(pts).all():
+            raise InputError(f"xy: expected finite coordinates, got {describe(pts)} with NaN or inf")
         col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
         row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
-        if not (np.isfinite(col).all() and np.isfinite(row_from_bottom).all()):
-            raise InputError(f"xy: expected finite coordinates, got {describe(pts)} with NaN or inf")
-        return np.stack([h - 1 - row_from_bottom, col], axis=1).astype(np.int64)
+        rc = np.stack([h - 1 - row_from_bottom, col], axis=1)
+        return np.clip(rc, -_FAR_CELL, _FAR_CELL).astype(np.int64)
 
     def cell_to_world(self, rc) -> np.ndarray:
         """(N, 2) float64 world ``(x, y)`` of the centres of cells ``rc``."""

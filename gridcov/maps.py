@@ -22,9 +22,9 @@ Unknown cells are obstacles unless ``unknown="free"``.
 
 from __future__ import annotations
 
-import math
 import numbers
 import os
+import stat
 import warnings
 from pathlib import Path
 
@@ -32,7 +32,7 @@ import numpy as np
 
 from . import config
 from ._atomic import atomic_path, refuse_existing
-from ._validate import fraction, positive_number
+from ._validate import finite_real, fraction, positive_number
 from .errors import CellLimitError, InputError, MapFileError, MapFormatError, describe
 from .grid import GridMap, check_cell_limit
 
@@ -87,10 +87,7 @@ def load_map(path, **overrides) -> GridMap:
     if not isinstance(path, (str, os.PathLike)):
         raise InputError(f"path: expected a file path, got {describe(path)}")
     path = Path(path)
-    if not path.exists():
-        raise MapFileError(f"{path}: no such map file")
-    if path.is_dir():
-        raise MapFileError(f"{path}: expected a map file, got a folder")
+    _check_regular_file(path, f"{path}: no such map file", "a map file")
     suffix = path.suffix.lower()
     if suffix in YAML_SUFFIXES:
         return _load_ros_yaml(path, overrides)
@@ -99,6 +96,23 @@ def load_map(path, **overrides) -> GridMap:
     if suffix == ".npy":
         return _load_npy(path, overrides)
     return _load_image_map(path, overrides)
+
+
+def _check_regular_file(path: Path, missing: str, what: str) -> None:
+    """Refuse a missing path, a folder, or anything that is not a regular file (a FIFO
+    or a device would block or never end), before opening it."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise MapFileError(missing) from None
+    except (OSError, ValueError) as exc:  # name too long, permission on a parent, NUL byte
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        shown = str(path) if str(path).isprintable() else repr(str(path))
+        raise MapFileError(f"{shown}: cannot read the file ({reason})") from None
+    if stat.S_ISDIR(mode):
+        raise MapFileError(f"{path}: expected {what}, got a folder")
+    if not stat.S_ISREG(mode):
+        raise MapFileError(f"{path}: expected {what}, got a special file (a device, FIFO or socket)")
 
 
 # -- shared option handling --------------------------------------------------------------
@@ -161,7 +175,7 @@ def _options(overrides: dict, base: dict, source: str) -> dict:
 def _parse_origin(value, name: str) -> tuple[float, float]:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) not in (2, 3):
         raise InputError(f"{name}: expected [x, y] or [x, y, yaw] in metres and radians, got {describe(value)}")
-    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+    if not all(finite_real(v) for v in value):
         raise InputError(f"{name}: expected finite numbers [x, y, yaw], got {describe(value)}")
     if len(value) == 3 and value[2] != 0:
         raise InputError(f"{name}: yaw {value[2]} is not supported; gridcov maps are axis-aligned "
@@ -187,15 +201,18 @@ def _classify(occ: np.ndarray, free_thresh: float, occupied_thresh: float) -> np
 
 
 # -- images ------------------------------------------------------------------------------
-def read_image_channels(path: Path, max_cells: int | None, what: str = "map image"):
-    """Decode an image to a float64 (H, W, C) array on the 0..255 scale.
+def read_image_pixels(path: Path, max_cells: int | None, what: str = "map image"):
+    """Decode an image to its integer pixels: a (H, W, C) uint8 array, or (H, W, 1) uint16
+    for 16-bit gray (PNG I;16, PGM with maxval > 255).
 
-    Returns ``(channels, has_alpha)``; the size is checked against the cell limit before
-    any pixel is decoded.
+    Returns ``(pixels, has_alpha)``; the size is checked against the cell limit before
+    any pixel is decoded. Integers keep the memory a large map needs to a few bytes per
+    cell (see :func:`occupancy_classes`).
     """
     from PIL import Image, UnidentifiedImageError
 
     limit = config.MAX_CELLS if max_cells is None else int(max_cells)
+    _check_regular_file(path, f"{path}: no such {what} file", f"a {what} file")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
@@ -227,6 +244,19 @@ def read_image_channels(path: Path, max_cells: int | None, what: str = "map imag
     return arr, has_alpha
 
 
+def read_image_channels(path: Path, max_cells: int | None, what: str = "map image"):
+    """Decode an image to a float64 (H, W, C) array on the 0..255 scale (16-bit values
+    scaled by 255 / 65535). Returns ``(channels, has_alpha)``."""
+    pixels, has_alpha = read_image_pixels(path, max_cells, what)
+    return _on_255_scale(pixels), has_alpha
+
+
+def _on_255_scale(values: np.ndarray) -> np.ndarray:
+    if values.dtype == np.uint16:
+        return values.astype(np.float64) * (255.0 / 65535.0)
+    return values.astype(np.float64)
+
+
 def _pixels(im, path: Path):
     mode = im.mode
     if mode == "1":
@@ -243,44 +273,63 @@ def _pixels(im, path: Path):
         im = im.convert("RGBA")
     mode = im.mode
     if mode.startswith("I"):  # 16-bit gray (PNG I;16*, PGM with maxval > 255)
-        arr = np.asarray(im, dtype=np.float64)
+        arr = np.asarray(im)
         if arr.size and (arr.min() < 0 or arr.max() > 65535):
             raise MapFormatError(f"{path}: expected 16-bit gray values 0..65535, got "
                                  f"{arr.min():g}..{arr.max():g}")
-        return (arr * (255.0 / 65535.0))[:, :, None], False
+        return arr.astype(np.uint16)[:, :, None], False
     if mode not in ("L", "LA", "RGB", "RGBA"):
         raise MapFormatError(f"{path}: image mode {mode} is not supported; expected gray, "
                              f"gray+alpha, RGB, RGBA, palette or 1-bit")
-    arr = np.asarray(im, dtype=np.float64)
+    arr = np.asarray(im)
     if arr.ndim == 2:
         arr = arr[:, :, None]
     return arr, mode in ("LA", "RGBA")
 
 
 def occupancy_classes(channels: np.ndarray, has_alpha: bool, opts: dict) -> np.ndarray:
-    """Per-cell classes (0 free, 1 occupied, 2 unknown) from decoded channels."""
+    """Per-cell classes (0 free, 1 occupied, 2 unknown) from decoded channels: integer
+    pixels (:func:`read_image_pixels`) or float64 values on the 0..255 scale
+    (:func:`read_image_channels`); both give the same classes.
+
+    Integer pixels are classified through a table holding the class of every possible
+    sum of the channels, computed with the same float64 arithmetic as float input.
+    """
     mode = opts["mode"]
-    if mode == "trinary" or not has_alpha:
-        mean = channels.mean(axis=2)
+    colour = channels if mode == "trinary" or not has_alpha else channels[:, :, :-1]
+    n_channels = colour.shape[2]
+    if channels.dtype == np.uint8:
+        # the mean of the float channels is (exact integer sum) / count: a table of the
+        # class of every possible sum gives the same classes with 2 bytes per cell
+        total = colour[:, :, 0] if n_channels == 1 else colour.sum(axis=2, dtype=np.uint16)
+        means = np.arange(255 * n_channels + 1, dtype=np.float64) / n_channels
+        cls = _classes_of_means(means, opts)[total]
+    elif channels.dtype == np.uint16 and n_channels == 1:
+        cls = _classes_of_means(_on_255_scale(np.arange(65536, dtype=np.uint16)), opts)[colour[:, :, 0]]
     else:
-        mean = channels[:, :, :-1].mean(axis=2)
-    if mode == "raw":
+        values = _on_255_scale(colour) if np.issubdtype(colour.dtype, np.integer) else colour
+        cls = _classes_of_means(np.asarray(values, dtype=np.float64).mean(axis=2), opts)
+    if mode == "scale" and has_alpha:
+        cls[channels[:, :, -1] < 255] = 2
+    return cls
+
+
+def _classes_of_means(mean: np.ndarray, opts: dict) -> np.ndarray:
+    """Classes from the mean channel value (0..255 scale) by the ROS / Nav2 rules."""
+    if opts["mode"] == "raw":
         value = np.rint(mean)
         cls = _classify(value / 100.0, opts["free_thresh"], opts["occupied_thresh"])
         cls[value > 100] = 2
         return cls
     if opts["negate"]:
         mean = 255.0 - mean
-    cls = _classify((255.0 - mean) / 255.0, opts["free_thresh"], opts["occupied_thresh"])
-    if mode == "scale" and has_alpha:
-        cls[channels[:, :, -1] < 255.0] = 2
-    return cls
+    return _classify((255.0 - mean) / 255.0, opts["free_thresh"], opts["occupied_thresh"])
 
 
 def _load_image_map(path: Path, overrides: dict) -> GridMap:
     opts = _options(overrides, {}, str(path))
-    channels, has_alpha = read_image_channels(path, opts["max_cells"])
-    return _make_grid(occupancy_classes(channels, has_alpha, opts), opts, str(path))
+    cls = occupancy_classes(*read_image_pixels(path, opts["max_cells"]), opts)
+    return _make_grid(cls, opts, str(path))
 
 
 # -- ROS map_server YAML -----------------------------------------------------------------
@@ -311,6 +360,10 @@ def _load_ros_yaml(path: Path, overrides: dict) -> GridMap:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" at line {line + 1}" if line is not None else ""
         raise MapFormatError(f"{path}: not valid YAML{where}") from None
+    except RecursionError:
+        raise MapFormatError(f"{path}: not a ROS map YAML (nested too deeply)") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. a date like 2024-13-45
+        raise MapFormatError(f"{path}: YAML holds a value that cannot be read ({exc})") from None
     if not isinstance(doc, dict):
         raise MapFormatError(f"{path}: expected a YAML mapping with keys image, resolution, origin, "
                              f"got {describe(doc)}")
@@ -324,13 +377,13 @@ def _load_ros_yaml(path: Path, overrides: dict) -> GridMap:
     image_path = Path(image)
     if not image_path.is_absolute():
         image_path = path.parent / image_path
-    if not image_path.is_file():
-        raise MapFileError(f"{path}: its image '{image}' was not found (looked for {image_path})")
+    _check_regular_file(image_path, f"{path}: its image {image!r} was not found (looked for {image_path})",
+                        f"an image file for the map's 'image' key {image!r}")
     base = {k: doc[k] for k in ("resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
             if k in doc}
     opts = _options(overrides, base, source=str(path))
-    channels, has_alpha = read_image_channels(image_path, opts["max_cells"])
-    return _make_grid(occupancy_classes(channels, has_alpha, opts), opts, str(path))
+    cls = occupancy_classes(*read_image_pixels(image_path, opts["max_cells"]), opts)
+    return _make_grid(cls, opts, str(path))
 
 
 # -- MovingAI ----------------------------------------------------------------------------
@@ -347,29 +400,28 @@ def _load_movingai(path: Path, overrides: dict) -> GridMap:
             body = fh.read(height * (width + 2) + 2)
     except OSError as exc:
         raise MapFileError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
-    try:
-        text = body.decode("ascii")
-    except UnicodeDecodeError as exc:
-        raise MapFormatError(f"{path}: expected ASCII map rows, got byte 0x{body[exc.start]:02x}") from None
-    rows = text.split("\n")
-    rows = [r[:-1] if r.endswith("\r") else r for r in rows]
-    while rows and rows[-1] == "":
+    raw = np.frombuffer(body, dtype=np.uint8)
+    if raw.size and raw.max() >= 0x80:
+        offset = int(np.argmax(raw >= 0x80))
+        raise MapFormatError(f"{path}: expected ASCII map rows, got byte 0x{body[offset]:02x}")
+    # bytes, never str: a str copy of each row would cost several bytes per cell
+    rows = body.split(b"\n")
+    rows = [r[:-1] if r.endswith(b"\r") else r for r in rows]
+    while rows and rows[-1] == b"":
         rows.pop()
     if len(rows) != height:
         raise MapFormatError(f"{path}: header says height {height}, got {len(rows)} map rows")
     for r, row in enumerate(rows):
         if len(row) != width:
             raise MapFormatError(f"{path}: header says width {width}, row {r} has {len(row)} characters")
-    codes = np.frombuffer("".join(rows).encode("ascii"), dtype=np.uint8).reshape(height, width)
+    codes = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(height, width)
+    del rows, raw, body
     terrain = _MOVINGAI_TERRAIN[codes]
-    bad = terrain == 2
-    if bad.any():
-        r, c = map(int, np.argwhere(bad)[0])
+    if terrain.max() == 2:
+        r, c = map(int, np.argwhere(terrain == 2)[0])
         raise MapFormatError(f"{path}: row {r}, column {c}: unknown terrain {chr(codes[r, c])!r}; "
                              f"expected one of . G S (passable) or @ O T W (blocked)")
-    passable = terrain == 0
-    cls = np.where(passable, 0, 1).astype(np.uint8)
-    return _make_grid(cls, opts, str(path))
+    return _make_grid(terrain, opts, str(path))  # 0 passable, 1 blocked
 
 
 def _movingai_header(head: bytes, path: Path, at_eof: bool):
@@ -434,15 +486,17 @@ def _load_npy(path: Path, overrides: dict) -> GridMap:
     except (ValueError, EOFError) as exc:
         raise MapFormatError(f"{path}: cannot read the array ({exc})") from None
     if arr.dtype == np.bool_:
-        cls = np.where(arr, 0, 1).astype(np.uint8)
+        cls = (~arr).view(np.uint8)  # 0 free, 1 occupied
     elif np.issubdtype(arr.dtype, np.integer):
-        bad = (arr < -1) | (arr > 100)
-        if bad.any():
+        if arr.size and (arr.min() < -1 or arr.max() > 100):
+            bad = (arr < -1) | (arr > 100)
             r, c = map(int, np.argwhere(bad)[0])
             raise MapFormatError(f"{path}: expected occupancy values -1 (unknown) or 0..100, got "
                                  f"{arr[r, c]} at row {r}, column {c}")
-        cls = _classify(arr / 100.0, opts["free_thresh"], opts["occupied_thresh"])
-        cls[arr == -1] = 2
+        # the class of each possible value -1..100, looked up (a byte per cell, not eight)
+        table = _classify(np.arange(-1, 101) / 100.0, opts["free_thresh"], opts["occupied_thresh"])
+        table[0] = 2
+        cls = table[arr + 1]  # values checked to -1..100: no overflow in any integer dtype
     else:
         raise MapFormatError(f"{path}: expected a bool array (True = free) or an occupancy-grid "
                              f"integer array (0 free, 100 occupied, -1 unknown), got dtype {arr.dtype}")
@@ -487,4 +541,4 @@ def save_map(grid: GridMap, path, *, overwrite: bool = False) -> Path:
     return path
 
 
-__all__ = ["load_map", "save_map", "read_image_channels", "occupancy_classes"]
+__all__ = ["load_map", "save_map", "read_image_pixels", "read_image_channels", "occupancy_classes"]

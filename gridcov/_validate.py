@@ -103,12 +103,22 @@ def positive_int(value, name: str, *, allow_zero: bool = False) -> int:
     return value
 
 
+def flag(value, name: str) -> bool:
+    """A yes/no option: a bool, or the integers 0 and 1."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, numbers.Integral) and int(value) in (0, 1):
+        return bool(value)
+    raise InputError(f"{name}: expected True or False, got {describe(value)}")
+
+
 def int_choice(value, name: str, options) -> int:
     """One of a fixed set of integers (not a bool, not an array)."""
     if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)) \
             or int(value) not in options:
-        listed = ", ".join(str(o) for o in options)
-        raise InputError(f"{name}: expected one of {listed}, got {describe(value)}")
+        listed = " or ".join(map(str, options)) if len(options) == 2 else \
+            "one of " + ", ".join(map(str, options))
+        raise InputError(f"{name}: expected {listed}, got {describe(value)}")
     return int(value)
 
 

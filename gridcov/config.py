@@ -8,6 +8,11 @@ Change them for a session with plain assignment, e.g. ``gridcov.config.MAX_CELLS
 #: take ``max_cells=`` per call.
 MAX_CELLS = 8192 * 8192
 
+#: Bytes a partition may allocate (see gridcov/_memory.py for what it needs per cell);
+#: a larger one raises MemoryLimitError before allocating. None: 75 % of the machine's
+#: memory (or of the control group's limit); 0 turns the check off.
+MEMORY_BUDGET = None
+
 #: Resolution (metres per cell) given to maps whose file carries none (images, MovingAI
 #: ``.map``, ``.npy``).
 DEFAULT_RESOLUTION = 0.05

@@ -56,11 +56,13 @@ class Sensing:
     scale: float | None = None
 
     def __post_init__(self):
-        positive_number(self.radius, "sensing radius")
+        object.__setattr__(self, "radius", positive_number(self.radius, "sensing radius"))
         choice(self.falloff, "sensing falloff", FALLOFFS)
         if self.falloff == "exponential":
             object.__setattr__(self, "scale", positive_number(
                 self.radius / 2 if self.scale is None else self.scale, "sensing scale"))
+        elif self.scale is not None:  # unused by this falloff, but never passed on unchecked
+            object.__setattr__(self, "scale", positive_number(self.scale, "sensing scale"))
 
     def detection(self, partition: Partition) -> float:
         kind = {"exponential": 1, "linear": 2, "none": 3}[self.falloff]
@@ -382,6 +384,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     -------
     CoverageRun
     """
+    robots = None if robots is None else positive_int(robots, "robots")
     if isinstance(start, str):
         if robots is None:
             raise InputError(f"robots: a start mode ({start!r}) needs the number of robots")
@@ -467,11 +470,14 @@ def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: fl
     goal_flat = np.where(stays, -1, (cells[:, 0] + 1) * pw + cells[:, 1] + 1)
     assert (part.labels[cells[~stays, 0], cells[~stays, 1]] == np.flatnonzero(~stays)).all(), \
         "goals must lie in their robot's cell (project_to_cells)"
-    budget = budget_m / res
+    longest = int(part._moments[0][:, reduce.COUNT].max(initial=0)) + 2
+    # No path is longer than sqrt(2) cells per cell of the robot's own cell plus a cell at
+    # each end, so a larger budget moves no robot farther; capped, it cannot size an
+    # absurd buffer (max_speed * dt may be huge, even inf).
+    budget = min(budget_m / res, 2.0 * longest + 4.0)
     walked = np.empty((n * (int(math.ceil(budget)) + 4), 2))
     offsets = np.empty(n + 1, dtype=np.int64)
     moved = np.empty(n)
-    longest = int(part._moments[0][:, reduce.COUNT].max(initial=0)) + 2
     used = motion.walk_all(part._labels_flat, part._dist_flat, state, pw, to_rc(positions),
                            to_rc(goals), goal_flat, budget, longest, walked, offsets, moved)
     walked = walked[:used]

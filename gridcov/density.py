@@ -21,6 +21,7 @@ from .grid import GridMap
 
 def uniform(grid: GridMap) -> np.ndarray:
     """1 per m^2 on free cells, 0 on obstacles (one read-only array per map)."""
+    _check_grid(grid)
     cached = grid._cache.get("uniform_density")
     if cached is None:
         cached = grid._cache["uniform_density"] = _remember(grid, readonly(grid.free.astype(np.float64)))
@@ -53,39 +54,48 @@ def gaussian_mixture(grid: GridMap, means, *, sigma=None, cov=None, weights=None
     if (sigma is None) == (cov is None):
         raise InputError("gaussian_mixture: give exactly one of sigma (isotropic) or cov (full covariance)")
     if sigma is not None:
-        s = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (k,)) if np.ndim(sigma) <= 1 else None
-        if s is None or s.shape != (k,) or not (np.isfinite(s).all() and (s > 0).all()):
+        s = _real_array(sigma, "sigma")
+        if s.ndim == 0:
+            s = np.full(k, float(s))
+        if s.shape != (k,) or not (np.isfinite(s).all() and (s > 0).all()):
             raise DensityError(f"sigma: expected a positive number or {k} positive numbers, got {describe(sigma)}")
-        covs = np.einsum("k,ij->kij", s ** 2, np.eye(2))
+        with np.errstate(over="ignore", under="ignore"):
+            covs = np.einsum("k,ij->kij", s ** 2, np.eye(2))
     else:
-        c = np.asarray(cov, dtype=np.float64)
+        c = _real_array(cov, "cov")
         if c.shape == (2, 2):
             c = np.broadcast_to(c, (k, 2, 2))
         if c.shape != (k, 2, 2) or not np.isfinite(c).all():
             raise DensityError(f"cov: expected a (2, 2) or ({k}, 2, 2) array of finite numbers, "
-                               f"got shape {np.shape(cov)}")
+                               f"got shape {c.shape}")
         if not np.allclose(c, np.swapaxes(c, 1, 2)):
             raise DensityError("cov: expected symmetric covariance matrices")
-        if (np.linalg.eigvalsh(c) <= 0).any():
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            eigenvalues = np.linalg.eigvalsh(c)
+        if not (eigenvalues > 0).all():
             raise DensityError("cov: expected positive definite covariance matrices (all eigenvalues > 0)")
         covs = np.array(c)
-    w = np.ones(k) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = np.ones(k) if weights is None else _real_array(weights, "weights")
     if w.shape != (k,) or not (np.isfinite(w).all() and (w >= 0).all()):
         raise DensityError(f"weights: expected {k} non-negative numbers, got {describe(weights)}")
     base = positive_number(baseline, "baseline", allow_zero=True)
     x, y = grid.cell_centres()
     xx, yy = np.meshgrid(x, y)
     field = np.full(grid.shape, base)
-    # far-away means and tiny covariances overflow to inf or 0 * inf; checked just below
+    unfit = DensityError("gaussian_mixture: the components do not give finite values on the map "
+                         "(a covariance too small or too large for float64, or weights too large)")
+    # far-away means and extreme covariances overflow to inf or 0 * inf; checked here
     with np.errstate(over="ignore", invalid="ignore", under="ignore", divide="ignore"):
         for m, cv, wt in zip(mu, covs, w):
+            det = np.linalg.det(cv)
+            if not (np.isfinite(cv).all() and np.isfinite(det) and det > 0):
+                raise unfit
             inv = np.linalg.inv(cv)
             dx, dy = xx - m[0], yy - m[1]
             q = inv[0, 0] * dx * dx + 2 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy
-            field += wt * np.exp(-0.5 * q) / (2 * np.pi * np.sqrt(np.linalg.det(cv)))
+            field += wt * np.exp(-0.5 * q) / (2 * np.pi * np.sqrt(det))
     if not np.isfinite(field).all():
-        raise DensityError("gaussian_mixture: the components do not give finite values on the map "
-                           "(a covariance too small for float64, or weights too large)")
+        raise unfit
     return _finish(grid, field, "gaussian_mixture")
 
 
@@ -169,11 +179,19 @@ def as_density(grid: GridMap, density, name: str = "density") -> np.ndarray:
         return uniform(grid)
     if callable(density):
         return from_callable(grid, density)
+    if is_prepared(grid, density):
+        return density
+    return from_array(grid, density)
+
+
+def is_prepared(grid: GridMap, density) -> bool:
+    """Will :func:`as_density` return this density as it is, allocating nothing?"""
+    if density is None:
+        return grid._cache.get("uniform_density") is not None
     if isinstance(density, np.ndarray):
         entry = _checked.get(id(density))
-        if entry is not None and entry[0]() is density and entry[1]() is grid:
-            return density
-    return from_array(grid, density)
+        return entry is not None and entry[0]() is density and entry[1]() is grid
+    return False
 
 
 def _real_array(values, name: str) -> np.ndarray:

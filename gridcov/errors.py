@@ -26,7 +26,7 @@ class MapFormatError(GridcovError, ValueError):
 
 
 class MapFileError(GridcovError, OSError):
-    """A map file is missing or cannot be read."""
+    """A map file is missing or cannot be read (or written)."""
 
 
 class SiteError(InputError):

@@ -44,11 +44,37 @@ def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
             f"{limit}; pass max_cells= or set gridcov.config.MAX_CELLS to allow it")
 
 
+def check_resolution(value, name: str = "resolution") -> float:
+    """Metres per cell as a float, within MIN_RESOLUTION .. MAX_RESOLUTION."""
+    res = positive_number(value, name)
+    if not MIN_RESOLUTION <= res <= MAX_RESOLUTION:
+        raise InputError(f"{name}: expected {MIN_RESOLUTION:g} to {MAX_RESOLUTION:g} metres per cell, "
+                         f"got {res:g}")
+    return res
+
+
+def check_extent(shape, resolution: float, origin: tuple[float, float]) -> None:
+    """Refuse a map whose corners lie farther than MAX_COORDINATE from (0, 0)."""
+    h, w = shape
+    if max(abs(origin[0]) + w * resolution, abs(origin[1]) + h * resolution) > MAX_COORDINATE:
+        raise InputError(f"origin: the map's corners must lie within {MAX_COORDINATE:g} m of (0, 0), "
+                         f"got origin ({origin[0]:g}, {origin[1]:g}) and an extent of "
+                         f"{w * resolution:g} x {h * resolution:g} m")
+
+
 def _as_array(value, name: str) -> np.ndarray:
     try:
         return np.asarray(value)
     except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: expected a 2-D array (H, W), got {describe(value)}") from None
+
+
+def _as_mask(arr: np.ndarray) -> np.ndarray:
+    """A new bool array holding only 0 and 1 bytes (an array read from a file may hold
+    other bytes in a bool array, which numpy's own operations then treat inconsistently)."""
+    if arr.dtype == np.bool_:
+        return np.not_equal(arr.view(np.uint8), 0)
+    return arr != 0
 
 
 class GridMap:
@@ -89,18 +115,11 @@ class GridMap:
         if free_arr.dtype != np.bool_:
             if not (np.issubdtype(free_arr.dtype, np.integer) and np.isin(free_arr, (0, 1)).all()):
                 raise InputError(f"free: expected a bool array (or integers 0/1), got {describe(free_arr)}")
-        res = positive_number(resolution, "resolution")
-        if not MIN_RESOLUTION <= res <= MAX_RESOLUTION:
-            raise InputError(f"resolution: expected {MIN_RESOLUTION:g} to {MAX_RESOLUTION:g} metres "
-                             f"per cell, got {res:g}")
+        res = check_resolution(resolution)
         org = as_points(origin, "origin")
         if org.shape[0] != 1 or not np.isfinite(org).all():
             raise InputError(f"origin: expected one finite (x, y) pair, got {describe(origin)}")
-        far = np.abs(org[0]) + np.array(free_arr.shape[::-1]) * res
-        if (far > MAX_COORDINATE).any():
-            raise InputError(f"origin: the map's corners must lie within {MAX_COORDINATE:g} m of "
-                             f"(0, 0), got origin ({org[0, 0]:g}, {org[0, 1]:g}) and an extent of "
-                             f"{free_arr.shape[1] * res:g} x {free_arr.shape[0] * res:g} m")
+        check_extent(free_arr.shape, res, (float(org[0, 0]), float(org[0, 1])))
         unk = None
         if unknown is not None:
             unk = _as_array(unknown, "unknown")
@@ -110,8 +129,8 @@ class GridMap:
             if unk.shape != free_arr.shape:
                 raise InputError(f"unknown (shape {unk.shape}) must have the same shape as free "
                                  f"(shape {free_arr.shape})")
-            unk = readonly(unk.astype(bool, copy=True))
-        object.__setattr__(self, "_free", readonly(free_arr.astype(bool, copy=True)))
+            unk = readonly(_as_mask(unk))
+        object.__setattr__(self, "_free", readonly(_as_mask(free_arr)))
         object.__setattr__(self, "_resolution", res)
         object.__setattr__(self, "_origin", (float(org[0, 0]), float(org[0, 1])))
         object.__setattr__(self, "_unknown", unk)
@@ -185,8 +204,9 @@ class GridMap:
         h = self.shape[0]
         if not np.isfinite(pts).all():
             raise InputError(f"xy: expected finite coordinates, got {describe(pts)} with NaN or inf")
-        col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
-        row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
+        with np.errstate(over="ignore"):  # points far away become +-inf, clipped below
+            col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
+            row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
         rc = np.stack([h - 1 - row_from_bottom, col], axis=1)
         return np.clip(rc, -_FAR_CELL, _FAR_CELL).astype(np.int64)
 
@@ -232,6 +252,9 @@ class GridMap:
         radius = positive_number(radius_m, "radius_m", allow_zero=True)
         if radius == 0:
             return self._with_free(self._free)
+        # no cell is farther than this from the border; a larger radius clears the map the
+        # same way and would overflow the float32 distances
+        radius = min(radius, (sum(self.shape) + 2) * self._resolution)
         padded = np.pad(self._free, 1, constant_values=False).astype(np.uint8)
         # DIST_MASK_PRECISE is the exact Euclidean transform (Felzenszwalb-Huttenlocher).
         dist_cells = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE,
@@ -322,4 +345,4 @@ def _rebuild(free, resolution, origin, unknown, name):
     return GridMap(free, resolution, origin, unknown=unknown, name=name)
 
 
-__all__ = ["GridMap", "check_cell_limit"]
+__all__ = ["GridMap", "check_cell_limit", "check_resolution", "check_extent"]

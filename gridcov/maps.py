@@ -22,6 +22,7 @@ Unknown cells are obstacles unless ``unknown="free"``.
 
 from __future__ import annotations
 
+import json
 import numbers
 import os
 import stat
@@ -32,9 +33,10 @@ import numpy as np
 
 from . import config
 from ._atomic import atomic_path, refuse_existing
-from ._validate import finite_real, fraction, positive_number
-from .errors import CellLimitError, InputError, MapFileError, MapFormatError, describe
-from .grid import GridMap, check_cell_limit
+from ._validate import finite_real, flag, fraction
+from .errors import (CellLimitError, InputError, MapFileError, MapFormatError, OutputExistsError,
+                     describe)
+from .grid import GridMap, check_cell_limit, check_extent, check_resolution
 
 IMAGE_FORMATS = ("PNG", "PPM", "BMP", "JPEG", "TIFF", "GIF")
 MODES = ("trinary", "scale", "raw")
@@ -141,7 +143,7 @@ def _options(overrides: dict, base: dict, source: str) -> dict:
 
     def one_of(options):
         def validate(value, name):
-            if value not in options:
+            if not isinstance(value, str) or value not in options:
                 listed = ", ".join(repr(o) for o in options)
                 raise InputError(f"{name}: expected one of {listed}, got {describe(value)}")
             return value
@@ -154,7 +156,7 @@ def _options(overrides: dict, base: dict, source: str) -> dict:
         return value
 
     opts = {
-        "resolution": check("resolution", config.DEFAULT_RESOLUTION, positive_number),
+        "resolution": check("resolution", config.DEFAULT_RESOLUTION, check_resolution),
         "origin": check("origin", (0.0, 0.0), _parse_origin),
         "negate": check("negate", False, negate_flag),
         "free_thresh": check("free_thresh", config.DEFAULT_FREE_THRESH, fraction),
@@ -162,6 +164,8 @@ def _options(overrides: dict, base: dict, source: str) -> dict:
         "mode": check("mode", "trinary", one_of(MODES)),
         "unknown": check("unknown", "obstacle", one_of(("obstacle", "free"))),
         "max_cells": check("max_cells", None, cell_limit),
+        "source": source,
+        "frame_given": "resolution" in given or "origin" in given,
     }
     if opts["free_thresh"] > opts["occupied_thresh"]:
         msg = (f"free_thresh ({opts['free_thresh']}) must not exceed occupied_thresh "
@@ -185,6 +189,12 @@ def _parse_origin(value, name: str) -> tuple[float, float]:
 
 def _make_grid(occupancy_class: np.ndarray, opts: dict, name: str) -> GridMap:
     """Build a GridMap from per-cell classes 0 free, 1 occupied, 2 unknown."""
+    try:
+        check_extent(occupancy_class.shape, opts["resolution"], opts["origin"])
+    except InputError as exc:
+        if opts["frame_given"]:
+            raise
+        raise MapFormatError(f"{opts['source']}: {exc}") from None
     unknown = occupancy_class == 2
     free = occupancy_class == 0
     if opts["unknown"] == "free":
@@ -220,7 +230,8 @@ def read_image_pixels(path: Path, max_cells: int | None, what: str = "map image"
             # gridcov's own cell limit decides, checked below before any pixel is decoded.
             Image.MAX_IMAGE_PIXELS = None
             try:
-                with Image.open(path) as im:
+                # our own handle: Pillow leaves its file open when the first read fails
+                with open(path, "rb") as fh, Image.open(fh) as im:
                     if im.format not in IMAGE_FORMATS:
                         raise MapFormatError(f"{path}: expected a {what} in one of "
                                              f"{', '.join(IMAGE_FORMATS)}, got {im.format}")
@@ -463,30 +474,30 @@ def _load_npy(path: Path, overrides: dict) -> GridMap:
     opts = _options(overrides, {}, str(path))
     try:
         with open(path, "rb") as fh:
-            try:
-                version = np.lib.format.read_magic(fh)
-                if version == (1, 0):
-                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh, max_header_size=10000)
-                elif version == (2, 0):
-                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh, max_header_size=10000)
-                else:
-                    raise ValueError(f"format version {version} is not supported")
-            except (ValueError, SyntaxError, EOFError, TypeError) as exc:
-                raise MapFormatError(f"{path}: not a valid .npy file ({exc})") from None
+            shape, fortran_order, dtype = _npy_header(fh, path)
             if dtype.hasobject:
                 raise MapFormatError(f"{path}: expected a bool or integer array, got dtype {dtype} "
                                      f"(object arrays are never loaded)")
             if len(shape) != 2:
                 raise MapFormatError(f"{path}: expected a 2-D array, got shape {shape}")
+            if 0 in shape:
+                raise MapFormatError(f"{path}: expected a map of at least one cell, got shape {shape}")
+            if dtype.kind not in "biu":
+                raise MapFormatError(f"{path}: expected a bool array (True = free) or an occupancy-grid "
+                                     f"integer array (0 free, 100 occupied, -1 unknown), got dtype {dtype}")
             check_cell_limit(shape, str(path), opts["max_cells"])
-            fh.seek(0)
-            arr = np.load(fh, allow_pickle=False)
+            # the data follows the header; read it as numpy would, never through pickle
+            count = shape[0] * shape[1]
+            arr = np.fromfile(fh, dtype=dtype, count=count)
     except OSError as exc:
         raise MapFileError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
-    except (ValueError, EOFError) as exc:
-        raise MapFormatError(f"{path}: cannot read the array ({exc})") from None
+    if arr.size != count:
+        raise MapFormatError(f"{path}: cannot read the array (the header says {shape[0]} x {shape[1]} "
+                             f"values, the file holds {arr.size})")
+    arr = arr.reshape(shape[::-1]).T if fortran_order else arr.reshape(shape)
     if arr.dtype == np.bool_:
-        cls = (~arr).view(np.uint8)  # 0 free, 1 occupied
+        # 0 free, 1 occupied; bytes compared, since a file may hold bool bytes other than 0, 1
+        cls = (arr.view(np.uint8) == 0).view(np.uint8)
     elif np.issubdtype(arr.dtype, np.integer):
         if arr.size and (arr.min() < -1 or arr.max() > 100):
             bad = (arr < -1) | (arr > 100)
@@ -497,10 +508,25 @@ def _load_npy(path: Path, overrides: dict) -> GridMap:
         table = _classify(np.arange(-1, 101) / 100.0, opts["free_thresh"], opts["occupied_thresh"])
         table[0] = 2
         cls = table[arr + 1]  # values checked to -1..100: no overflow in any integer dtype
-    else:
-        raise MapFormatError(f"{path}: expected a bool array (True = free) or an occupancy-grid "
-                             f"integer array (0 free, 100 occupied, -1 unknown), got dtype {arr.dtype}")
     return _make_grid(cls, opts, str(path))
+
+
+def _npy_header(fh, path: Path):
+    """(shape, fortran_order, dtype) from a .npy header, or MapFormatError."""
+    try:
+        with warnings.catch_warnings():
+            # numpy's fallback for Python 2 headers warns; any header it cannot read raises
+            warnings.simplefilter("ignore", UserWarning)
+            version = np.lib.format.read_magic(fh)
+            if version == (1, 0):
+                return np.lib.format.read_array_header_1_0(fh, max_header_size=10000)
+            if version == (2, 0):
+                return np.lib.format.read_array_header_2_0(fh, max_header_size=10000)
+            raise ValueError(f"format version {version} is not supported")
+    except OSError:
+        raise
+    except Exception as exc:  # ValueError, SyntaxError, tokenize.TokenError, ...
+        raise MapFormatError(f"{path}: not a valid .npy file ({type(exc).__name__}: {exc})") from None
 
 
 # -- writing -----------------------------------------------------------------------------
@@ -514,9 +540,12 @@ def save_map(grid: GridMap, path, *, overwrite: bool = False) -> Path:
     """
     if not isinstance(grid, GridMap):
         raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
+    if not isinstance(path, (str, os.PathLike)) or "\0" in str(path):
+        raise InputError(f"path: expected a file path, got {describe(path)}")
     path = Path(path)
     if path.suffix.lower() not in YAML_SUFFIXES:
         raise InputError(f"path: expected a file name ending in .yaml, got {str(path)!r}")
+    overwrite = flag(overwrite, "overwrite")
     image_path = path.with_suffix(".pgm")
     refuse_existing(path, overwrite)
     refuse_existing(image_path, overwrite)
@@ -527,17 +556,23 @@ def save_map(grid: GridMap, path, *, overwrite: bool = False) -> Path:
     h, w = grid.shape
     pgm = f"P5\n# gridcov\n{w} {h}\n255\n".encode("ascii") + pixels.tobytes()
     ox, oy = grid.origin
-    yaml_text = (f"image: {image_path.name}\n"
+    # double-quoted (JSON is valid YAML): a name with '#', ': ' or a leading '&' stays a name
+    yaml_text = (f"image: {json.dumps(image_path.name)}\n"
                  f"resolution: {grid.resolution!r}\n"
                  f"origin: [{ox!r}, {oy!r}, 0.0]\n"
                  f"negate: 0\n"
                  f"occupied_thresh: {config.DEFAULT_OCCUPIED_THRESH}\n"
                  f"free_thresh: {config.DEFAULT_FREE_THRESH}\n"
                  f"mode: trinary\n")
-    with atomic_path(image_path, overwrite=overwrite) as tmp:
-        tmp.write_bytes(pgm)
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        tmp.write_text(yaml_text, encoding="utf-8")
+    try:
+        with atomic_path(image_path, overwrite=overwrite) as tmp:
+            tmp.write_bytes(pgm)
+        with atomic_path(path, overwrite=overwrite) as tmp:
+            tmp.write_text(yaml_text, encoding="utf-8")
+    except OutputExistsError:
+        raise
+    except OSError as exc:
+        raise MapFileError(f"{path}: cannot write the map ({exc.strerror or exc})") from None
     return path
 
 

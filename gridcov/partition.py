@@ -19,7 +19,8 @@ import numpy as np
 
 from ._kernels import common, dijkstra, fmm, reduce
 from ._parallel import map_chunks, row_chunks
-from ._validate import as_points, choice, readonly
+from ._memory import check_partition_memory
+from ._validate import as_points, choice, flag, int_choice, readonly
 from .density import as_density
 from .errors import GridcovWarning, InputError, SiteError, describe
 from .grid import GridMap
@@ -286,8 +287,9 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     if not isinstance(grid, GridMap):
         raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
     method = choice(method, "method", METHODS)
-    if order not in (1, 2):
-        raise InputError(f"order: expected 1 or 2, got {describe(order)}")
+    order = int_choice(order, "order", (1, 2))
+    snap, first_waypoints = flag(snap, "snap"), flag(first_waypoints, "first_waypoints")
+    check_partition_memory(grid, method, density, first_waypoints)
     phi = as_density(grid, density)
     pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
     if method == "dijkstra":

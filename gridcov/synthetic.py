@@ -7,10 +7,14 @@ when its centre lies in free space. ``tools/make_maps.py`` writes the bundled co
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ._validate import positive_int, positive_number, seed_rng
-from .grid import GridMap
+from . import config
+from ._validate import as_points, positive_int, positive_number, seed_rng
+from .errors import CellLimitError, InputError, describe
+from .grid import GridMap, check_cell_limit
 
 # The corners of the paper script's demo world: a 10 m x 5 m U whose arms join
 # through a 1.25 m passage along the bottom (lloydsAlgorithm.m, "a world with a
@@ -21,9 +25,23 @@ U_PASSAGE_CORNERS = np.array([
 ])
 
 
-def _centres(width_m: float, height_m: float, resolution: float):
-    cols = int(round(width_m / resolution))
-    rows = int(round(height_m / resolution))
+def _cells(length_m: float, resolution: float, name: str) -> int:
+    """Cells along a side, refused (before anything is allocated) when absurdly many."""
+    cells = length_m / resolution
+    if not math.isfinite(cells) or cells > config.MAX_CELLS:
+        raise CellLimitError(f"{name}: {length_m:g} m at {resolution:g} m per cell is more cells along "
+                             f"one side than the cell limit of {config.MAX_CELLS} allows")
+    return int(round(cells))
+
+
+def _shape(width_m: float, height_m: float, resolution: float, name: str) -> tuple[int, int]:
+    shape = (_cells(height_m, resolution, name), _cells(width_m, resolution, name))
+    check_cell_limit(shape, name)
+    return shape
+
+
+def _centres(width_m: float, height_m: float, resolution: float, name: str = "map"):
+    rows, cols = _shape(width_m, height_m, resolution, name)
     x = (np.arange(cols) + 0.5) * resolution
     y = (rows - np.arange(rows) - 0.5) * resolution
     return np.meshgrid(x, y)
@@ -35,8 +53,12 @@ def polygon_world(corners, width_m: float, height_m: float, resolution: float = 
     from skimage.measure import points_in_poly
 
     res = positive_number(resolution, "resolution")
-    xx, yy = _centres(width_m, height_m, res)
-    inside = points_in_poly(np.column_stack([xx.ravel(), yy.ravel()]), np.asarray(corners, float))
+    polygon = as_points(corners, "corners")
+    if len(polygon) < 3 or not np.isfinite(polygon).all():
+        raise InputError(f"corners: expected at least 3 finite (x, y) corners, got {describe(corners)}")
+    xx, yy = _centres(positive_number(width_m, "width_m"), positive_number(height_m, "height_m"), res,
+                      name or "polygon_world")
+    inside = points_in_poly(np.column_stack([xx.ravel(), yy.ravel()]), polygon)
     return GridMap(inside.reshape(xx.shape), res, (0.0, 0.0), name=name)
 
 
@@ -44,8 +66,8 @@ def empty_square(side_m: float = 10.0, resolution: float = 0.05) -> GridMap:
     """The paper's experiment: an empty square, ``side_m`` on each side."""
     side = positive_number(side_m, "side_m")
     res = positive_number(resolution, "resolution")
-    n = int(round(side / res))
-    return GridMap(np.ones((n, n), bool), res, (0.0, 0.0), name="empty_square")
+    shape = _shape(side, side, res, "empty_square")
+    return GridMap(np.ones(shape, bool), res, (0.0, 0.0), name="empty_square")
 
 
 def u_passage(resolution: float = 0.05) -> GridMap:
@@ -56,9 +78,9 @@ def u_passage(resolution: float = 0.05) -> GridMap:
 def corridor(length_m: float, width_m: float, resolution: float = 0.05) -> GridMap:
     """A straight corridor, ``length_m`` along x and ``width_m`` along y, all free."""
     res = positive_number(resolution, "resolution")
-    cols = int(round(positive_number(length_m, "length_m") / res))
-    rows = int(round(positive_number(width_m, "width_m") / res))
-    return GridMap(np.ones((rows, cols), bool), res, (0.0, 0.0), name="corridor")
+    shape = _shape(positive_number(length_m, "length_m"), positive_number(width_m, "width_m"), res,
+                   "corridor")
+    return GridMap(np.ones(shape, bool), res, (0.0, 0.0), name="corridor")
 
 
 def office(width_m: float = 20.0, height_m: float = 12.0, resolution: float = 0.05, *,
@@ -73,7 +95,7 @@ def office(width_m: float = 20.0, height_m: float = 12.0, resolution: float = 0.
     res = positive_number(resolution, "resolution")
     width = positive_number(width_m, "width_m")
     height = positive_number(height_m, "height_m")
-    xx, yy = _centres(width, height, res)
+    xx, yy = _centres(width, height, res, "office")
     walls = np.zeros(xx.shape, bool)
 
     def wall_rect(x0, x1, y0, y1):
@@ -125,10 +147,11 @@ def maze(cells_x: int = 8, cells_y: int = 8, *, passage_m: float = 1.0, wall_m: 
     nx = positive_int(cells_x, "cells_x")
     ny = positive_int(cells_y, "cells_y")
     res = positive_number(resolution, "resolution")
-    p = max(1, int(round(positive_number(passage_m, "passage_m") / res)))
-    w = max(1, int(round(positive_number(wall_m, "wall_m") / res)))
+    p = max(1, _cells(positive_number(passage_m, "passage_m"), res, "maze"))
+    w = max(1, _cells(positive_number(wall_m, "wall_m"), res, "maze"))
     rng = seed_rng(seed)
     pitch = p + w
+    check_cell_limit((ny * pitch + w, nx * pitch + w), "maze")
     free = np.zeros((ny * pitch + w, nx * pitch + w), bool)
 
     def carve(cx, cy):

@@ -1,0 +1,113 @@
+"""How much memory a partition needs, checked against a budget before it is allocated.
+
+Working memory of :func:`gridcov.geodesic_voronoi`, per cell of the map (measured peak
+resident memory on 4096 x 4096 and 8192 x 8192 maps, see tests/test_large_maps.py):
+
+* Dijkstra: 12 bytes (int64 fixed-point distance, turned into float64 metres in place,
+  and int32 labels), plus bucket queues of a few megabytes.
+* Fast marching: 14 bytes (float64 travel time, int32 labels, uint8 state and a
+  one-byte mask at the end), plus bucket queues.
+* ``first_waypoints=True``: 16 bytes more (two float64 coordinates per cell).
+* The density: 8 bytes (float64) unless it is already made for this map (the uniform
+  density is cached per map; an array returned by ``gridcov.density`` is not copied).
+  A callable density is evaluated on two float64 arrays of cell coordinates: 24 bytes
+  more while it runs, plus whatever the callable itself allocates.
+
+Arrays are padded by one cell on every side. The partition's distances and labels stay
+allocated for as long as the :class:`~gridcov.partition.Partition` lives.
+"""
+
+from __future__ import annotations
+
+import os
+
+from . import config
+from .errors import InputError, MemoryLimitError, describe
+
+KERNEL_BYTES_PER_CELL = {"dijkstra": 12, "fmm": 14}
+WAYPOINT_BYTES_PER_CELL = 16
+DENSITY_BYTES_PER_CELL = 8
+CALLABLE_DENSITY_BYTES_PER_CELL = 24  # cell-centre x and y grids, and the callable's output
+DEFAULT_BUDGET_FRACTION = 0.75
+_BUCKET_BYTES = {"dijkstra": lambda h, w: 4 * (max(4096, 16 * (h + w)) + 8) * 8,
+                 "fmm": lambda h, w: 16 * (max(4096, 4 * (h + w)) + 8) * 8}
+
+
+def physical_memory() -> int | None:
+    """Bytes of memory this process may use: the machine's RAM, or the control group's
+    limit when that is lower (containers, batch schedulers). None when unknown."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        total = None
+    for limit_file in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(limit_file) as fh:
+                text = fh.read().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            limit = int(text)
+            total = limit if total is None else min(total, limit)
+        break
+    return total
+
+
+def memory_budget() -> int | None:
+    """The budget in bytes: ``config.MEMORY_BUDGET``, or by default 75 % of
+    :func:`physical_memory`. None when there is no budget (unknown memory, or
+    ``config.MEMORY_BUDGET = 0`` to turn the check off)."""
+    budget = config.MEMORY_BUDGET
+    if budget is None:
+        total = physical_memory()
+        return None if total is None else int(total * DEFAULT_BUDGET_FRACTION)
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
+        raise InputError(f"gridcov.config.MEMORY_BUDGET: expected a number of bytes (an integer >= 0; "
+                         f"0 turns the check off) or None, got {describe(budget)}")
+    return budget or None
+
+
+def partition_bytes(grid, method: str, density, first_waypoints: bool) -> int:
+    """Peak bytes :func:`gridcov.geodesic_voronoi` allocates for these arguments."""
+    from .density import is_prepared
+
+    h, w = grid.shape
+    cells = (h + 2) * (w + 2)
+    kernel = cells * (KERNEL_BYTES_PER_CELL[method] + (WAYPOINT_BYTES_PER_CELL if first_waypoints else 0))
+    kernel += _BUCKET_BYTES[method](h, w)
+    if is_prepared(grid, density):
+        return kernel
+    field = h * w * DENSITY_BYTES_PER_CELL
+    making_field = field + (h * w * CALLABLE_DENSITY_BYTES_PER_CELL if callable(density) else 0)
+    return max(making_field, field + kernel)
+
+
+def check_partition_memory(grid, method: str, density, first_waypoints: bool) -> None:
+    """Raise :class:`MemoryLimitError` when the partition would exceed the budget."""
+    budget = memory_budget()
+    if budget is None:
+        return
+    needed = partition_bytes(grid, method, density, first_waypoints)
+    if needed <= budget:
+        return
+    h, w = grid.shape
+    where = ("gridcov.config.MEMORY_BUDGET" if config.MEMORY_BUDGET is not None else
+             f"{DEFAULT_BUDGET_FRACTION:.0%} of the {_size(physical_memory())} this process may use")
+    extra = " with first waypoints" if first_waypoints else ""
+    raise MemoryLimitError(
+        f"geodesic_voronoi: a {method} partition{extra} of the {h} x {w} map ({h * w} cells) needs "
+        f"about {_size(needed)} ({needed / (h * w):.0f} bytes per cell), more than the memory "
+        f"budget of {_size(budget)} ({where}); set gridcov.config.MEMORY_BUDGET to a larger number "
+        f"of bytes (0 turns the check off), or use a coarser map")
+
+
+def _size(n: int | None) -> str:
+    if n is None:
+        return "unknown memory"
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{n} bytes"
+
+
+__all__ = ["physical_memory", "memory_budget", "partition_bytes", "check_partition_memory"]

@@ -2,7 +2,7 @@
 
 from . import config, density, synthetic
 from .errors import (CellLimitError, DensityError, GridcovError, InputError, MapFileError,
-                     MapFormatError, OutputExistsError, SiteError, GridcovWarning)
+                     MapFormatError, MemoryLimitError, OutputExistsError, SiteError, GridcovWarning)
 from .grid import GridMap
 from .maps import load_map, save_map
 from .partition import Partition, geodesic_voronoi
@@ -14,5 +14,5 @@ __all__ = [
     "GridMap", "load_map", "save_map", "geodesic_voronoi", "Partition", "lloyd", "Coverage", "CoverageRun", "Sensing",
     "start_positions", "density", "synthetic", "config",
     "GridcovError", "InputError", "MapFormatError", "MapFileError", "SiteError",
-    "DensityError", "CellLimitError", "OutputExistsError", "GridcovWarning", "__version__",
+    "DensityError", "CellLimitError", "MemoryLimitError", "OutputExistsError", "GridcovWarning", "__version__",
 ]

@@ -29,8 +29,9 @@ WAYPOINT_BYTES_PER_CELL = 16
 DENSITY_BYTES_PER_CELL = 8
 CALLABLE_DENSITY_BYTES_PER_CELL = 24  # cell-centre x and y grids, and the callable's output
 DEFAULT_BUDGET_FRACTION = 0.75
-_BUCKET_BYTES = {"dijkstra": lambda h, w: 4 * (max(4096, 16 * (h + w)) + 8) * 8,
-                 "fmm": lambda h, w: 16 * (max(4096, 4 * (h + w)) + 8) * 8}
+# The bucket queues as first allocated (int32 entries; int64 beyond 2**31 cells).
+_BUCKET_ENTRIES = {"dijkstra": lambda h, w: 4 * (max(4096, 16 * (h + w)) + 8),
+                   "fmm": lambda h, w: 16 * (max(4096, 4 * (h + w)) + 8)}
 
 
 def physical_memory() -> int | None:
@@ -74,7 +75,7 @@ def partition_bytes(grid, method: str, density, first_waypoints: bool) -> int:
     h, w = grid.shape
     cells = (h + 2) * (w + 2)
     kernel = cells * (KERNEL_BYTES_PER_CELL[method] + (WAYPOINT_BYTES_PER_CELL if first_waypoints else 0))
-    kernel += _BUCKET_BYTES[method](h, w)
+    kernel += _BUCKET_ENTRIES[method](h, w) * (4 if cells < 2 ** 31 else 8)
     if is_prepared(grid, density):
         return kernel
     field = h * w * DENSITY_BYTES_PER_CELL

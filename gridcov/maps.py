@@ -18,6 +18,11 @@ Modes (the YAML ``mode`` key):
 
 Where ROS 1 and Nav2 differ, gridcov follows Nav2, the maintained implementation.
 Unknown cells are obstacles unless ``unknown="free"``.
+
+Peak memory while loading, per cell (measured, tests/test_large_maps.py): 5 bytes for a
+gray image, 13 for RGBA, 6 for a bool or int8 ``.npy`` (plus the file's own array for
+wider integers), 7 for MovingAI; 2 of them (the free and unknown masks) stay with the
+map. Every file is checked against the cell limit before its pixels are decoded.
 """
 
 from __future__ import annotations

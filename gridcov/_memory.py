@@ -12,6 +12,9 @@ resident memory on 4096 x 4096 and 8192 x 8192 maps, see tests/test_large_maps.p
   density is cached per map; an array returned by ``gridcov.density`` is not copied).
   A callable density is evaluated on two float64 arrays of cell coordinates: 24 bytes
   more while it runs, plus whatever the callable itself allocates.
+* ``snap=True``, the first time on a map: 33 bytes while the nearest free cell of every
+  cell is found (an exact Euclidean distance transform), of which 8 stay cached on the
+  map. Counted whenever snap is asked for, as whether a site needs it is not yet known.
 
 Arrays are padded by one cell on every side. The partition's distances and labels stay
 allocated for as long as the :class:`~gridcov.partition.Partition` lives.
@@ -28,6 +31,7 @@ KERNEL_BYTES_PER_CELL = {"dijkstra": 12, "fmm": 14}
 WAYPOINT_BYTES_PER_CELL = 16
 DENSITY_BYTES_PER_CELL = 8
 CALLABLE_DENSITY_BYTES_PER_CELL = 24  # cell-centre x and y grids, and the callable's output
+SNAP_BYTES_PER_CELL, SNAP_CACHED_BYTES_PER_CELL = 33, 8
 DEFAULT_BUDGET_FRACTION = 0.75
 # The bucket queues as first allocated (int32 entries; int64 beyond 2**31 cells).
 _BUCKET_ENTRIES = {"dijkstra": lambda h, w: 4 * (max(4096, 16 * (h + w)) + 8),
@@ -68,27 +72,32 @@ def memory_budget() -> int | None:
     return budget or None
 
 
-def partition_bytes(grid, method: str, density, first_waypoints: bool) -> int:
-    """Peak bytes :func:`gridcov.geodesic_voronoi` allocates for these arguments."""
+def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: bool = False) -> int:
+    """Peak bytes :func:`gridcov.geodesic_voronoi` allocates for these arguments: the
+    largest of its three phases (density, snapping, kernels), each on top of what the
+    phases before it keep."""
     from .density import is_prepared
 
     h, w = grid.shape
     cells = (h + 2) * (w + 2)
     kernel = cells * (KERNEL_BYTES_PER_CELL[method] + (WAYPOINT_BYTES_PER_CELL if first_waypoints else 0))
     kernel += _BUCKET_ENTRIES[method](h, w) * (4 if cells < 2 ** 31 else 8)
-    if is_prepared(grid, density):
-        return kernel
-    field = h * w * DENSITY_BYTES_PER_CELL
-    making_field = field + (h * w * CALLABLE_DENSITY_BYTES_PER_CELL if callable(density) else 0)
-    return max(making_field, field + kernel)
+    field = making_field = 0
+    if not is_prepared(grid, density):
+        field = h * w * DENSITY_BYTES_PER_CELL
+        making_field = field + (h * w * CALLABLE_DENSITY_BYTES_PER_CELL if callable(density) else 0)
+    snapping = snapped = 0
+    if snap and "nearest_free" not in grid._cache:
+        snapping, snapped = h * w * SNAP_BYTES_PER_CELL, h * w * SNAP_CACHED_BYTES_PER_CELL
+    return max(making_field, field + snapping, field + snapped + kernel)
 
 
-def check_partition_memory(grid, method: str, density, first_waypoints: bool) -> None:
+def check_partition_memory(grid, method: str, density, first_waypoints: bool, snap: bool = False) -> None:
     """Raise :class:`MemoryLimitError` when the partition would exceed the budget."""
     budget = memory_budget()
     if budget is None:
         return
-    needed = partition_bytes(grid, method, density, first_waypoints)
+    needed = partition_bytes(grid, method, density, first_waypoints, snap)
     if needed <= budget:
         return
     h, w = grid.shape

@@ -65,15 +65,22 @@ class Sensing:
             object.__setattr__(self, "scale", positive_number(self.scale, "sensing scale"))
 
     def detection(self, partition: Partition) -> float:
+        _check_partition(partition)
         kind = {"exponential": 1, "linear": 2, "none": 3}[self.falloff]
         return float(_cost_sum(partition, kind, self.scale or 1.0, self.radius).sum()
                      * partition.grid.cell_area)
 
     def covered_fraction(self, partition: Partition) -> float:
         """Fraction of the density's mass within ``radius`` of its robot."""
+        _check_partition(partition)
         covered = _cost_sum(partition, 3, 1.0, self.radius).sum()
         total = float(partition.density.sum())
         return float(covered / total) if total > 0 else 0.0
+
+
+def _check_partition(partition) -> None:
+    if not isinstance(partition, Partition):
+        raise InputError(f"partition: expected a gridcov.Partition, got {describe(partition)}")
 
 
 def _cost_sum(partition: Partition, kind: int, scale: float, radius: float) -> np.ndarray:
@@ -262,6 +269,11 @@ class Coverage:
 
     def goals(self, partition: Partition | None = None) -> np.ndarray:
         """(N, 2) goals at the current positions: centroids kept in each robot's own cell."""
+        if partition is not None:
+            _check_partition(partition)
+            if partition.grid is not self.grid or partition.n_sites != len(self._positions):
+                raise InputError(f"partition: expected one of this team's map with {len(self._positions)} "
+                                 f"sites, got {partition!r}")
         part = self.partition if partition is None else partition
         if self.centroid == "projected":
             raw = part.centroids

@@ -139,12 +139,11 @@ def from_image(grid: GridMap, image, *, resize: bool = False, invert: bool = Fal
     """
     _check_grid(grid)
     if isinstance(image, (str, Path)):
-        from .maps import read_image_channels
+        from .maps import channel_mean, read_image_pixels
 
-        channels, has_alpha = read_image_channels(Path(image), None, what="density image")
-        if has_alpha:
-            channels = channels[:, :, :-1]
-        gray = channels.mean(axis=2) / 255.0
+        pixels, has_alpha = read_image_pixels(Path(image), None, what="density image")
+        gray = channel_mean(pixels[:, :, :-1] if has_alpha else pixels)
+        gray /= 255.0
         name = str(image)
     else:
         gray = _real_array(image, "image")

@@ -271,8 +271,9 @@ class GridMap:
         on obstacles. Components are numbered in raster order of their first cell.
         """
         if "components" not in self._cache:
-            labels, count = ndimage.label(self._free, structure=_FOUR_CONNECTED)
-            labels = labels.astype(np.int32) - 1
+            labels = np.empty(self.shape, dtype=np.int32)  # 4 bytes per cell, no copies
+            count = ndimage.label(self._free, structure=_FOUR_CONNECTED, output=labels)
+            labels -= 1
             self._cache["components"] = (readonly(labels), int(count))
         return self._cache["components"]
 

@@ -267,10 +267,23 @@ def read_image_channels(path: Path, max_cells: int | None, what: str = "map imag
     return _on_255_scale(pixels), has_alpha
 
 
+def channel_mean(colour: np.ndarray) -> np.ndarray:
+    """(H, W) float64 mean of integer pixels' channels on the 0..255 scale: the same
+    numbers as ``_on_255_scale(colour).mean(axis=2)``, in 8 bytes per cell."""
+    if colour.shape[2] == 1:
+        return _on_255_scale(colour[:, :, 0])
+    total = colour.sum(axis=2, dtype=np.float64)  # integers: the sum is exact
+    if colour.dtype == np.uint16:
+        total *= 255.0 / 65535.0
+    total /= colour.shape[2]
+    return total
+
+
 def _on_255_scale(values: np.ndarray) -> np.ndarray:
+    out = values.astype(np.float64)
     if values.dtype == np.uint16:
-        return values.astype(np.float64) * (255.0 / 65535.0)
-    return values.astype(np.float64)
+        out *= 255.0 / 65535.0
+    return out
 
 
 def _pixels(im, path: Path):

@@ -289,7 +289,7 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     method = choice(method, "method", METHODS)
     order = int_choice(order, "order", (1, 2))
     snap, first_waypoints = flag(snap, "snap"), flag(first_waypoints, "first_waypoints")
-    check_partition_memory(grid, method, density, first_waypoints)
+    check_partition_memory(grid, method, density, first_waypoints, snap)
     phi = as_density(grid, density)
     pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
     if method == "dijkstra":

@@ -157,6 +157,31 @@ def test_table_classification_matches_float_formula(seed, layout, mode, negate, 
     np.testing.assert_array_equal(by_table, by_float)
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.sampled_from(["L", "LA", "RGB", "RGBA", "I;16"]))
+def test_density_images_read_as_the_float_formula(tmp_path_factory, seed, mode):
+    from PIL import Image
+
+    from gridcov.maps import read_image_channels
+
+    rng = np.random.default_rng(seed)
+    channels = {"L": 1, "LA": 2, "RGB": 3, "RGBA": 4, "I;16": 1}[mode]
+    top = 65535 if mode == "I;16" else 255
+    pixels = rng.integers(0, top + 1, (7, 5, channels))
+    path = tmp_path_factory.mktemp("density") / "d.png"
+    if mode == "I;16":
+        Image.fromarray(pixels[:, :, 0].astype(np.uint16)).save(path)
+    else:
+        Image.fromarray(pixels.astype(np.uint8).squeeze(), mode).save(path)
+    grid = GridMap(np.ones((7, 5), bool))
+    floats, has_alpha = read_image_channels(path, None)   # float64 0..255, the direct rule
+    expected = (floats[:, :, :-1] if has_alpha else floats).mean(axis=2) / 255.0
+    if not expected.any():
+        return
+    got = gridcov.density.from_image(grid, path)
+    assert got.tobytes() == expected.tobytes()
+
+
 # -- regressions: the minimal inputs of what was found --------------------------------------
 def _write(folder, name, data):
     path = folder / name

@@ -107,6 +107,27 @@ def test_partition_memory_within_documented_figure():
     assert per_cell["dijkstra+waypoints"] == pytest.approx(12 + 16 + 8, abs=1.5)
 
 
+def test_snapping_memory_within_documented_figure():
+    results = measure("""
+        import warnings
+        warnings.simplefilter("ignore", gridcov.GridcovWarning)
+        free = np.ones((1024, 1024), bool)
+        free[:, 500:540] = False
+        grid = gridcov.GridMap(free, 0.05)
+        site = [[520 * 0.05, 512 * 0.05]]                 # on the wall: snapped
+        estimate = _memory.partition_bytes(grid, "dijkstra", None, False, snap=True)
+        peak, part = peak_growth(lambda: gridcov.geodesic_voronoi(grid, site, snap=True))
+        assert part.snapped.all()
+        out["snap"] = {"peak": peak, "estimate": estimate, "cells": 1024 * 1024}
+        # the second time the nearest free cells are cached on the map
+        out["again"] = _memory.partition_bytes(grid, "dijkstra", None, False, snap=True)
+        out["plain"] = _memory.partition_bytes(grid, "dijkstra", None, False)
+    """)
+    r = results["snap"]
+    assert 0.85 * r["estimate"] <= r["peak"] <= r["estimate"] + 2 * 2 ** 20, r
+    assert results["again"] == results["plain"] < r["estimate"]  # snapping is paid once per map
+
+
 def test_budget_refuses_before_allocating():
     results = measure("""
         grid = gridcov.GridMap(np.ones((2048, 2048), bool), 0.05)

@@ -448,3 +448,17 @@ def test_save_map_garbage(small_grid, tmp_path_factory, name, value):
         text = value if isinstance(value, str) else value.decode("latin-1")
         kwargs["path"] = folder / text.replace("/", "_")
     _call(gridcov.save_map, kwargs.pop("grid"), kwargs.pop("path"), **kwargs)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from(["run", "goals", "detection", "covered_fraction"]), garbage)
+def test_methods_taking_arguments_garbage(small_grid, method, value):
+    team = Coverage(small_grid, GOOD_SITES, max_speed=0.5)
+    if method == "run":
+        if isinstance(value, int) and not isinstance(value, bool) and value > 50:
+            value = 50
+        _call(team.run, value)
+    elif method == "goals":
+        _call(team.goals, value)
+    else:
+        _call(getattr(gridcov.Sensing(radius=1.0), method), value)

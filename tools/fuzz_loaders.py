@@ -466,8 +466,11 @@ def worker() -> None:
 
 
 class Worker:
+    """The worker process: restarted after a hang (killed) or a crash."""
+
     def __init__(self):
         self.proc = None
+        self.warm = False  # the first case also waits for the worker's imports
 
     def start(self):
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -483,8 +486,7 @@ class Worker:
         self.proc.stdin.flush()
         sel = selectors.DefaultSelector()
         sel.register(self.proc.stdout, selectors.EVENT_READ)
-        # the first case also waits for the worker's imports
-        if not sel.select(timeout + 30.0 if not getattr(self, "warm", False) else timeout):
+        if not sel.select(timeout if self.warm else timeout + 30.0):
             self.stop()
             return {"outcome": "HANG", "seconds": timeout, "peak_bytes": 0, "detail": ""}
         line = self.proc.stdout.readline()
@@ -559,9 +561,11 @@ def run_random(minutes: float, seed: int, out: Path, timeout: float, memory_mb: 
 def run_atheris(minutes: float, out: Path, timeout: float, memory_mb: float, scratch: Path) -> int:
     import atheris
 
-    with atheris.instrument_imports():
-        import gridcov  # noqa: F401  instrumented, so coverage guides the mutations
-        import gridcov.maps  # noqa: F401
+    # instrumented, so that coverage guides the mutations: the loaders and the parsers
+    # they call, not the numba kernels (whose bytecode numba compiles)
+    with atheris.instrument_imports(include=["gridcov.maps", "gridcov.grid", "gridcov._validate",
+                                             "gridcov.errors", "yaml", "PIL", "numpy.lib._format_impl"]):
+        import gridcov  # noqa: F401
     seeds = build_seeds(scratch / "seeds")
     names = sorted(seeds)
     corpus = out / "corpus"

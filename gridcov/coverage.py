@@ -57,22 +57,31 @@ class Sensing:
     scale: float | None = None
 
     def __post_init__(self):
-        positive_number(self.radius, "sensing radius")
+        object.__setattr__(self, "radius", positive_number(self.radius, "sensing radius"))
         choice(self.falloff, "sensing falloff", FALLOFFS)
         if self.falloff == "exponential":
             object.__setattr__(self, "scale", positive_number(
                 self.radius / 2 if self.scale is None else self.scale, "sensing scale"))
+        elif self.scale is not None:  # unused by this falloff, but never passed on unchecked
+            object.__setattr__(self, "scale", positive_number(self.scale, "sensing scale"))
 
     def detection(self, partition: Partition) -> float:
+        _check_partition(partition)
         kind = {"exponential": 1, "linear": 2, "none": 3}[self.falloff]
         return float(_cost_sum(partition, kind, self.scale or 1.0, self.radius).sum()
                      * partition.grid.cell_area)
 
     def covered_fraction(self, partition: Partition) -> float:
         """Fraction of the density's mass within ``radius`` of its robot."""
+        _check_partition(partition)
         covered = _cost_sum(partition, 3, 1.0, self.radius).sum()
         total = float(partition.density.sum())
         return float(covered / total) if total > 0 else 0.0
+
+
+def _check_partition(partition) -> None:
+    if not isinstance(partition, Partition):
+        raise InputError(f"partition: expected a gridcov.Partition, got {describe(partition)}")
 
 
 def _cost_sum(partition: Partition, kind: int, scale: float, radius: float) -> np.ndarray:
@@ -330,6 +339,11 @@ class Coverage:
 
     def goals(self, partition: Partition | None = None) -> np.ndarray:
         """(N, 2) goals at the current positions: centroids kept in each robot's own cell."""
+        if partition is not None:
+            _check_partition(partition)
+            if partition.grid is not self.grid or partition.n_sites != len(self._positions):
+                raise InputError(f"partition: expected one of this team's map with {len(self._positions)} "
+                                 f"sites, got {partition!r}")
         part = self.partition if partition is None else partition
         if self.centroid == "projected":
             raw = part.centroids
@@ -458,6 +472,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     -------
     CoverageRun
     """
+    robots = None if robots is None else positive_int(robots, "robots")
     if isinstance(start, str):
         if robots is None:
             raise InputError(f"robots: a start mode ({start!r}) needs the number of robots")
@@ -582,7 +597,10 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     goal_flat = np.where(stays, -1, (local[:, 0] + 1) * lpw + local[:, 1] + 1)
     assert (labels_flat[goal_flat[~stays]] == np.asarray(robot_labels)[~stays]).all(), \
         "goals must lie in their robot's cell (project_to_cells)"
-    budget = budget_m / res
+    # No path is longer than sqrt(2) cells per cell of the robot's own cell plus a cell at
+    # each end, so a larger budget moves no robot farther; capped, it cannot size an
+    # absurd buffer (max_speed * dt may be huge, even inf).
+    budget = min(budget_m / res, 2.0 * longest + 4.0)
     walked = np.empty((n * (int(math.ceil(budget)) + 4), 2))
     offsets = np.empty(n + 1, dtype=np.int64)
     moved = np.empty(n)

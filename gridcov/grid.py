@@ -24,6 +24,15 @@ from .errors import CellLimitError, InputError, describe
 
 _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
+#: Metres per cell a map may have: wide enough for any robot, narrow enough that cell
+#: areas, squared distances and world coordinates stay normal float64 numbers.
+MIN_RESOLUTION, MAX_RESOLUTION = 1e-12, 1e12
+#: Largest world coordinate (metres) of a map's corners.
+MAX_COORDINATE = 1e15
+# Cell indices beyond this are outside any map; clipping to it keeps the float -> int64
+# cast defined for points far away.
+_FAR_CELL = float(2 ** 62)
+
 
 def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
     """Refuse a grid of more than ``max_cells`` cells (``config.MAX_CELLS`` by default)."""
@@ -33,6 +42,39 @@ def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
         raise CellLimitError(
             f"{name}: map of {shape[0]} x {shape[1]} = {cells} cells exceeds the cell limit of "
             f"{limit}; pass max_cells= or set gridcov.config.MAX_CELLS to allow it")
+
+
+def check_resolution(value, name: str = "resolution") -> float:
+    """Metres per cell as a float, within MIN_RESOLUTION .. MAX_RESOLUTION."""
+    res = positive_number(value, name)
+    if not MIN_RESOLUTION <= res <= MAX_RESOLUTION:
+        raise InputError(f"{name}: expected {MIN_RESOLUTION:g} to {MAX_RESOLUTION:g} metres per cell, "
+                         f"got {res:g}")
+    return res
+
+
+def check_extent(shape, resolution: float, origin: tuple[float, float]) -> None:
+    """Refuse a map whose corners lie farther than MAX_COORDINATE from (0, 0)."""
+    h, w = shape
+    if max(abs(origin[0]) + w * resolution, abs(origin[1]) + h * resolution) > MAX_COORDINATE:
+        raise InputError(f"origin: the map's corners must lie within {MAX_COORDINATE:g} m of (0, 0), "
+                         f"got origin ({origin[0]:g}, {origin[1]:g}) and an extent of "
+                         f"{w * resolution:g} x {h * resolution:g} m")
+
+
+def _as_array(value, name: str) -> np.ndarray:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name}: expected a 2-D array (H, W), got {describe(value)}") from None
+
+
+def _as_mask(arr: np.ndarray) -> np.ndarray:
+    """A new bool array holding only 0 and 1 bytes (an array read from a file may hold
+    other bytes in a bool array, which numpy's own operations then treat inconsistently)."""
+    if arr.dtype == np.bool_:
+        return np.not_equal(arr.view(np.uint8), 0)
+    return arr != 0
 
 
 class GridMap:
@@ -66,25 +108,29 @@ class GridMap:
 
     def __init__(self, free, resolution: float = config.DEFAULT_RESOLUTION,
                  origin=(0.0, 0.0), *, unknown=None, name: str | None = None):
-        free_arr = np.asarray(free)
+        free_arr = _as_array(free, "free")
         if free_arr.ndim != 2 or free_arr.shape[0] == 0 or free_arr.shape[1] == 0:
             raise InputError(f"free: expected a non-empty 2-D array (H, W), got shape {free_arr.shape}")
+        check_cell_limit(free_arr.shape, "free")
         if free_arr.dtype != np.bool_:
             if not (np.issubdtype(free_arr.dtype, np.integer) and np.isin(free_arr, (0, 1)).all()):
                 raise InputError(f"free: expected a bool array (or integers 0/1), got {describe(free_arr)}")
-        check_cell_limit(free_arr.shape, "free")
-        res = positive_number(resolution, "resolution")
+        res = check_resolution(resolution)
         org = as_points(origin, "origin")
         if org.shape[0] != 1 or not np.isfinite(org).all():
             raise InputError(f"origin: expected one finite (x, y) pair, got {describe(origin)}")
+        check_extent(free_arr.shape, res, (float(org[0, 0]), float(org[0, 1])))
         unk = None
         if unknown is not None:
-            unk = np.asarray(unknown)
+            unk = _as_array(unknown, "unknown")
+            if unk.dtype != np.bool_ and not (np.issubdtype(unk.dtype, np.integer)
+                                              and np.isin(unk, (0, 1)).all()):
+                raise InputError(f"unknown: expected a bool array (or integers 0/1), got {describe(unk)}")
             if unk.shape != free_arr.shape:
                 raise InputError(f"unknown (shape {unk.shape}) must have the same shape as free "
                                  f"(shape {free_arr.shape})")
-            unk = readonly(unk.astype(bool, copy=True))
-        object.__setattr__(self, "_free", readonly(free_arr.astype(bool, copy=True)))
+            unk = readonly(_as_mask(unk))
+        object.__setattr__(self, "_free", readonly(_as_mask(free_arr)))
         object.__setattr__(self, "_resolution", res)
         object.__setattr__(self, "_origin", (float(org[0, 0]), float(org[0, 1])))
         object.__setattr__(self, "_unknown", unk)
@@ -156,11 +202,13 @@ class GridMap:
         """
         pts = as_points(xy, "xy", allow_empty=True)
         h = self.shape[0]
-        col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
-        row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
-        if not (np.isfinite(col).all() and np.isfinite(row_from_bottom).all()):
+        if not np.isfinite(pts).all():
             raise InputError(f"xy: expected finite coordinates, got {describe(pts)} with NaN or inf")
-        return np.stack([h - 1 - row_from_bottom, col], axis=1).astype(np.int64)
+        with np.errstate(over="ignore"):  # points far away become +-inf, clipped below
+            col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
+            row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
+        rc = np.stack([h - 1 - row_from_bottom, col], axis=1)
+        return np.clip(rc, -_FAR_CELL, _FAR_CELL).astype(np.int64)
 
     def cell_to_world(self, rc) -> np.ndarray:
         """(N, 2) float64 world ``(x, y)`` of the centres of cells ``rc``."""
@@ -205,6 +253,9 @@ class GridMap:
         radius = positive_number(radius_m, "radius_m", allow_zero=True)
         if radius == 0:
             return self._with_free(self._free)
+        # no cell is farther than this from the border; a larger radius clears the map the
+        # same way and would overflow the float32 distances
+        radius = min(radius, (sum(self.shape) + 2) * self._resolution)
         padded = np.pad(self._free, 1, constant_values=False).astype(np.uint8)
         # DIST_MASK_PRECISE is the exact Euclidean transform (Felzenszwalb-Huttenlocher),
         # computed in float32: the squared distance, an integer, is recovered exactly by
@@ -227,8 +278,9 @@ class GridMap:
         on obstacles. Components are numbered in raster order of their first cell.
         """
         if "components" not in self._cache:
-            labels, count = ndimage.label(self._free, structure=_FOUR_CONNECTED)
-            labels = labels.astype(np.int32) - 1
+            labels = np.empty(self.shape, dtype=np.int32)  # 4 bytes per cell, no copies
+            count = ndimage.label(self._free, structure=_FOUR_CONNECTED, output=labels)
+            labels -= 1
             self._cache["components"] = (readonly(labels), int(count))
         return self._cache["components"]
 
@@ -301,4 +353,4 @@ def _rebuild(free, resolution, origin, unknown, name):
     return GridMap(free, resolution, origin, unknown=unknown, name=name)
 
 
-__all__ = ["GridMap", "check_cell_limit"]
+__all__ = ["GridMap", "check_cell_limit", "check_resolution", "check_extent"]

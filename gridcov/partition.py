@@ -19,8 +19,9 @@ import numpy as np
 
 from . import config
 from ._kernels import common, dijkstra, fmm, reduce
+from ._memory import check_partition_memory
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
-from ._validate import as_points, choice, readonly
+from ._validate import as_points, choice, flag, int_choice, readonly
 from .density import as_density
 from .errors import GridcovWarning, InputError, SiteError, describe
 from .grid import GridMap
@@ -313,8 +314,9 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     if not isinstance(grid, GridMap):
         raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
     method = choice(method, "method", METHODS)
-    if order not in (1, 2):
-        raise InputError(f"order: expected 1 or 2, got {describe(order)}")
+    order = int_choice(order, "order", (1, 2))
+    snap, first_waypoints = flag(snap, "snap"), flag(first_waypoints, "first_waypoints")
+    check_partition_memory(grid, method, density, first_waypoints, snap)
     phi = as_density(grid, density)
     pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
     if method == "dijkstra":
@@ -409,10 +411,12 @@ def _split_state(grid: GridMap, cells: np.ndarray, shift: int):
                            capacity=max(4096, 8 * (n_rows + w)))
 
     map_tasks(solve, halves)   # the kernels release the GIL
-    # drop the wall row: the bottom half's rows move up by one
-    tail = slice((m + 1) * pw, (h + 2) * pw)
-    dist_buf[tail] = dist_buf[(m + 2) * pw:(h + 3) * pw].copy()
-    labels_buf[tail] = labels_buf[(m + 2) * pw:(h + 3) * pw].copy()
+    # drop the wall row: the bottom half's rows move up by one, row by row in order (an
+    # overlapping slice assignment would copy the whole half to a temporary first)
+    for buf in (dist_buf, labels_buf):
+        rows = buf.reshape(h + 3, pw)
+        for r in range(m + 1, h + 2):
+            rows[r] = rows[r + 1]
     dist = dist_buf[:(h + 2) * pw]
     labels = labels_buf[:(h + 2) * pw]
     # the queue again from the two rows beside the cut (unpadded rows m - 1 and m)

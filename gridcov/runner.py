@@ -298,7 +298,7 @@ class Record:
 
     @classmethod
     def load(cls, path: Path) -> "Record":
-        with np.load(path) as z:
+        with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
         rec = cls(data["positions"][0])
         n = data["positions"].shape[1]
@@ -440,13 +440,13 @@ def _inputs_from_folder(out: Path, scenario: Scenario, summary: dict) -> Inputs 
     if scenario.deploy is not None:
         if not (out / "deploy.npz").exists():
             return None
-        with np.load(out / "deploy.npz") as z:
+        with np.load(out / "deploy.npz", allow_pickle=False) as z:
             cuts = z["path_offsets"]
             plan = (z["goals"], tuple(z["path_points"][a:b] for a, b in zip(cuts[:-1], cuts[1:])))
     grid = load_map(out / "map.yaml")
     field = None
     if scenario.density.kind != "uniform":
-        with np.load(out / "density.npz") as z:
+        with np.load(out / "density.npz", allow_pickle=False) as z:
             field = densities.from_array(grid, z["density"])
     start = np.array(summary["start"], dtype=np.float64)
     return Inputs(scenario, grid, field, start, summary.get("inputs", {}), plan)

@@ -181,8 +181,18 @@ def _options(overrides: dict, base: dict, source: str) -> dict:
     return opts
 
 
+def _is_flat_sequence(value) -> bool:
+    """A list, tuple or 1-D array; not a string, mapping or 0-d array (whose len() raises)."""
+    if isinstance(value, (str, bytes, dict)):
+        return False
+    try:
+        return np.ndim(value) == 1
+    except ValueError:  # ragged nesting
+        return False
+
+
 def _parse_origin(value, name: str) -> tuple[float, float]:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) not in (2, 3):
+    if not _is_flat_sequence(value) or len(value) not in (2, 3):
         raise InputError(f"{name}: expected [x, y] or [x, y, yaw] in metres and radians, got {describe(value)}")
     if not all(finite_real(v) for v in value):
         raise InputError(f"{name}: expected finite numbers [x, y, yaw], got {describe(value)}")

@@ -22,3 +22,12 @@ def small_free():
     free[1:5, 3] = False
     free[4, 3:7] = False
     return free
+
+
+# CI runs the same examples every time, so main is red only for a real change; the
+# "explore" profile draws fresh random examples: pytest --hypothesis-profile=explore
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("default", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile("default")

@@ -11,7 +11,9 @@ contracts. A last group feeds garbage to every public entry point: only
 from __future__ import annotations
 
 import math
+import tempfile
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -280,6 +282,17 @@ def _raises(*args):
     raise ZeroDivisionError("a density callable that fails")
 
 
+# Values every entry point gets, each one, in the deterministic sweep below; hypothesis also
+# draws from them at random, mixed with generated values.
+FIXED_GARBAGE = [
+    None, True, 0, -1, 2 ** 80, 10 ** 400, -10 ** 400, float("nan"), float("inf"), -float("inf"), 1e-320,
+    1 + 2j, "", "random", "fmm", b"\x00", [float("nan")], [[1, 2], [3]], {"a": 1},
+    object(), Unprintable(), _raises, lambda x, y: "text", lambda x, y: x * 1j, lambda x, y: np.ones(3),
+    (), [], [[]], np.zeros((0, 2)), np.zeros((0,)), np.array(3.0), np.full((2, 2), np.nan), np.ones((3, 3, 3)),
+    np.array([[1, 2]], dtype=object), np.array(["a", "b"]), np.ones((2, 2), complex),
+    np.ones((4, 5), dtype=np.uint64) * (2 ** 63 + 1), np.array([[1e308, 1e308]]), np.array([[-1e308, 1e308]]),
+]
+
 garbage = st.one_of(
     st.none(), st.booleans(), st.integers(), st.integers(-2 ** 80, 2 ** 80), st.sampled_from([10 ** 400, -10 ** 400]),
     st.floats(allow_nan=True, allow_infinity=True), st.complex_numbers(max_magnitude=1e6),
@@ -287,12 +300,7 @@ garbage = st.one_of(
     st.lists(st.floats(allow_nan=True), max_size=5),
     st.lists(st.lists(st.integers(-5, 5), max_size=4), max_size=4),
     st.dictionaries(st.text(max_size=3), st.integers(), max_size=3),
-    st.sampled_from([object(), Unprintable(), _raises, lambda x, y: "text", lambda x, y: x * 1j,
-                     lambda x, y: np.ones(3), (), [], [[]], np.zeros((0, 2)), np.zeros((0,)),
-                     np.array(3.0), np.full((2, 2), np.nan), np.ones((3, 3, 3)),
-                     np.array([[1, 2]], dtype=object), np.array(["a", "b"]), np.ones((2, 2), complex),
-                     np.ones((4, 5), dtype=np.uint64) * (2 ** 63 + 1), np.array([[1e308, 1e308]]),
-                     np.array([[-1e308, 1e308]]), float("nan"), float("inf"), "random", "fmm"]),
+    st.sampled_from(FIXED_GARBAGE),
 )
 
 
@@ -307,25 +315,37 @@ def _call(func, *args, **kwargs):
             pass
 
 
-@pytest.fixture(scope="module")
-def small_grid():
+def _small_grid():
     free = np.ones((6, 7), bool)
     free[2, 1:5] = False
     return GridMap(free, resolution=0.5, origin=(-1.0, 2.0))
 
 
+SMALL_GRID = _small_grid()
 GOOD_SITES = [[0.0, 2.5], [1.9, 4.6]]
+
+# name -> (argument names, check(argument, value)); each check feeds one bad value to one argument
+GARBAGE_TARGETS = {}
+
+
+def garbage_test(arguments, max_examples):
+    """Register a check for the deterministic sweep and return its hypothesis test."""
+    def register(check):
+        GARBAGE_TARGETS[check.__name__.removeprefix("test_")] = (list(arguments), check)
+        return settings(max_examples=max_examples, deadline=None)(
+            given(st.sampled_from(list(arguments)), garbage)(check))
+    return register
+
 
 PARTITION_ARGS = {"sites": GOOD_SITES, "method": "dijkstra", "density": None, "snap": False,
                   "order": 2, "first_waypoints": False}
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from(sorted(PARTITION_ARGS)), garbage)
-def test_geodesic_voronoi_garbage(small_grid, name, value):
+@garbage_test(sorted(PARTITION_ARGS), 300)
+def test_geodesic_voronoi_garbage(name, value):
     kwargs = dict(PARTITION_ARGS, **{name: value})
     sites = kwargs.pop("sites")
-    _call(lambda: geodesic_voronoi(small_grid, sites, **kwargs).cost)
+    _call(lambda: geodesic_voronoi(SMALL_GRID, sites, **kwargs).cost)
 
 
 LLOYD_ARGS = {"start": GOOD_SITES, "density": None, "method": "dijkstra", "centroid": "projected",
@@ -333,46 +353,47 @@ LLOYD_ARGS = {"start": GOOD_SITES, "density": None, "method": "dijkstra", "centr
               "seed": 0, "order": 2}
 
 
-@settings(max_examples=400, deadline=None)
-@given(st.sampled_from(sorted(LLOYD_ARGS)), garbage)
-def test_lloyd_garbage(small_grid, name, value):
+def _short_run(value):
+    """A legal but long run is not the point here, the type checks are."""
+    if isinstance(value, int) and not isinstance(value, bool) and value > 50:
+        return 50
+    return value
+
+
+@garbage_test(sorted(LLOYD_ARGS) + ["iterations"], 400)
+def test_lloyd_garbage(name, value):
+    if name == "iterations":
+        _call(lloyd, SMALL_GRID, GOOD_SITES, iterations=_short_run(value))
+        return
     kwargs = dict(LLOYD_ARGS, **{name: value})
     if name == "start" and isinstance(value, str):
         kwargs["robots"] = 2
-    _call(lloyd, small_grid, iterations=3, **kwargs)
+    _call(lloyd, SMALL_GRID, iterations=3, **kwargs)
     if name != "robots":
         kwargs.pop("robots")
         kwargs.pop("seed")
-        _call(lambda: Coverage(small_grid, **kwargs).step())
+        _call(lambda: Coverage(SMALL_GRID, **kwargs).step())
 
 
-@settings(max_examples=80, deadline=None)
-@given(garbage)
-def test_lloyd_iterations_garbage(small_grid, value):
-    if isinstance(value, int) and not isinstance(value, bool) and value > 50:
-        value = 50  # a legal but long run; the point here is the type checks
-    _call(lloyd, small_grid, GOOD_SITES, iterations=value)
 
-
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from(["free", "resolution", "origin", "unknown", "name"]), garbage)
+@garbage_test(["free", "resolution", "origin", "unknown", "name"], 300)
 def test_gridmap_garbage(name, value):
     kwargs = {"free": np.ones((3, 4), bool), "resolution": 0.1, "origin": (0.0, 0.0),
               "unknown": None, "name": None, name: value}
     _call(lambda: GridMap(kwargs.pop("free"), **kwargs).summary())
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from(["world_to_cell", "cell_to_world", "contains", "is_free", "inflate"]), garbage)
-def test_gridmap_methods_garbage(small_grid, method, value):
-    _call(getattr(small_grid, method), value)
+
+@garbage_test(["world_to_cell", "cell_to_world", "contains", "is_free", "inflate"], 300)
+def test_gridmap_methods_garbage(method, value):
+    _call(getattr(SMALL_GRID, method), value)
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from(["n", "mode", "seed"]), garbage)
-def test_start_positions_garbage(small_grid, name, value):
+
+@garbage_test(["n", "mode", "seed"], 300)
+def test_start_positions_garbage(name, value):
     kwargs = {"n": 2, "mode": "random", "seed": 0, name: value}
-    _call(gridcov.start_positions, small_grid, kwargs.pop("n"), kwargs.pop("mode"), **kwargs)
+    _call(gridcov.start_positions, SMALL_GRID, kwargs.pop("n"), kwargs.pop("mode"), **kwargs)
 
 
 DENSITY_CALLS = {
@@ -390,20 +411,19 @@ DENSITY_CALLS = {
 }
 
 
-@settings(max_examples=400, deadline=None)
-@given(st.sampled_from(sorted(DENSITY_CALLS)), garbage)
-def test_density_garbage(small_grid, name, value):
-    _call(DENSITY_CALLS[name], small_grid, value)
+@garbage_test(sorted(DENSITY_CALLS), 400)
+def test_density_garbage(name, value):
+    _call(DENSITY_CALLS[name], SMALL_GRID, value)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.sampled_from(["radius", "falloff", "scale"]), garbage)
-def test_sensing_garbage(small_grid, name, value):
+
+@garbage_test(["radius", "falloff", "scale"], 200)
+def test_sensing_garbage(name, value):
     kwargs = {"radius": 1.0, "falloff": "exponential", "scale": None, name: value}
 
     def build_and_use():
         model = gridcov.Sensing(**kwargs)
-        part = geodesic_voronoi(small_grid, GOOD_SITES)
+        part = geodesic_voronoi(SMALL_GRID, GOOD_SITES)
         model.detection(part), model.covered_fraction(part)
 
     _call(build_and_use)
@@ -422,15 +442,14 @@ SYNTHETIC_CALLS = {
 }
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from(sorted(SYNTHETIC_CALLS)), garbage)
+@garbage_test(sorted(SYNTHETIC_CALLS), 300)
 def test_synthetic_garbage(name, value):
     _call(SYNTHETIC_CALLS[name], value)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.sampled_from(["path", "resolution", "origin", "negate", "free_thresh", "occupied_thresh",
-                        "mode", "unknown", "max_cells", "colour"]), garbage)
+
+@garbage_test(["path", "resolution", "origin", "negate", "free_thresh", "occupied_thresh",
+               "mode", "unknown", "max_cells", "colour"], 200)
 def test_load_map_garbage(name, value):
     path = MAPS / "paper_square.yaml"
     if name == "path":
@@ -439,26 +458,39 @@ def test_load_map_garbage(name, value):
         _call(gridcov.load_map, path, **{name: value})
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.sampled_from(["grid", "path", "overwrite"]), garbage)
-def test_save_map_garbage(small_grid, tmp_path_factory, name, value):
-    folder = tmp_path_factory.mktemp("save")
-    kwargs = {"grid": small_grid, "path": folder / "out.yaml", "overwrite": False, name: value}
-    if name == "path" and isinstance(value, (str, bytes)):  # any name, but inside the folder
-        text = value if isinstance(value, str) else value.decode("latin-1")
-        kwargs["path"] = folder / text.replace("/", "_")
-    _call(gridcov.save_map, kwargs.pop("grid"), kwargs.pop("path"), **kwargs)
+
+@garbage_test(["grid", "path", "overwrite"], 100)
+def test_save_map_garbage(name, value):
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        kwargs = {"grid": SMALL_GRID, "path": folder / "out.yaml", "overwrite": False, name: value}
+        if name == "path" and isinstance(value, (str, bytes)):  # any name, but inside the folder
+            text = value if isinstance(value, str) else value.decode("latin-1")
+            kwargs["path"] = folder / (text.replace("/", "_").replace("\x00", "_") or "empty")
+        _call(gridcov.save_map, kwargs.pop("grid"), kwargs.pop("path"), **kwargs)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.sampled_from(["run", "goals", "detection", "covered_fraction"]), garbage)
-def test_methods_taking_arguments_garbage(small_grid, method, value):
-    team = Coverage(small_grid, GOOD_SITES, max_speed=0.5)
+
+@garbage_test(["run", "goals", "detection", "covered_fraction"], 200)
+def test_methods_taking_arguments_garbage(method, value):
+    team = Coverage(SMALL_GRID, GOOD_SITES, max_speed=0.5)
     if method == "run":
-        if isinstance(value, int) and not isinstance(value, bool) and value > 50:
-            value = 50
-        _call(team.run, value)
+        _call(team.run, _short_run(value))
     elif method == "goals":
         _call(team.goals, value)
     else:
         _call(getattr(gridcov.Sensing(radius=1.0), method), value)
+
+
+
+@pytest.mark.parametrize("target", sorted(GARBAGE_TARGETS))
+def test_every_fixed_garbage_value(target):
+    """Each fixed bad value, to each argument: random draws can miss one for a long time."""
+    arguments, check = GARBAGE_TARGETS[target]
+    for argument in arguments:
+        for value in FIXED_GARBAGE:
+            try:
+                check(argument, value)
+            except BaseException as exc:
+                shown = "Unprintable()" if isinstance(value, Unprintable) else repr(value)
+                raise AssertionError(f"{target}: {argument}={shown}: {type(exc).__name__}: {exc}") from exc

@@ -40,11 +40,16 @@ def _shape(width_m: float, height_m: float, resolution: float, name: str) -> tup
     return shape
 
 
-def _centres(width_m: float, height_m: float, resolution: float, name: str = "map"):
+def _axes(width_m: float, height_m: float, resolution: float, name: str = "map"):
+    """Cell-centre x of each column (ascending) and y of each row (descending, row 0 on top)."""
     rows, cols = _shape(width_m, height_m, resolution, name)
     x = (np.arange(cols) + 0.5) * resolution
     y = (rows - np.arange(rows) - 0.5) * resolution
-    return np.meshgrid(x, y)
+    return x, y
+
+
+def _centres(width_m: float, height_m: float, resolution: float, name: str = "map"):
+    return np.meshgrid(*_axes(width_m, height_m, resolution, name))
 
 
 def polygon_world(corners, width_m: float, height_m: float, resolution: float = 0.05,
@@ -95,14 +100,22 @@ def office(width_m: float = 20.0, height_m: float = 12.0, resolution: float = 0.
     res = positive_number(resolution, "resolution")
     width = positive_number(width_m, "width_m")
     height = positive_number(height_m, "height_m")
-    xx, yy = _centres(width, height, res, "office")
-    walls = np.zeros(xx.shape, bool)
+    col_x, row_y = _axes(width, height, res, "office")
+    y_up = row_y[::-1]
+    walls = np.zeros((len(row_y), len(col_x)), bool)
+
+    def cells_in(x0, x1, y0, y1):
+        """The block of cells whose centre has x0 <= x < x1 and y0 <= y < y1, by bisection
+        (a whole-map mask per wall would make large offices quadratic)."""
+        c0, c1 = np.searchsorted(col_x, [x0, x1], side="left")
+        lo, hi = np.searchsorted(y_up, [y0, y1], side="left")
+        return slice(len(y_up) - hi, len(y_up) - lo), slice(c0, c1)
 
     def wall_rect(x0, x1, y0, y1):
-        walls[(xx >= x0) & (xx < x1) & (yy >= y0) & (yy < y1)] = True
+        walls[cells_in(x0, x1, y0, y1)] = True
 
     def opening(x0, x1, y0, y1):
-        walls[(xx >= x0) & (xx < x1) & (yy >= y0) & (yy < y1)] = False
+        walls[cells_in(x0, x1, y0, y1)] = False
 
     t = wall_m
     wall_rect(0, width, 0, t)

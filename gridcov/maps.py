@@ -182,13 +182,11 @@ def _options(overrides: dict, base: dict, source: str) -> dict:
 
 
 def _is_flat_sequence(value) -> bool:
-    """A list, tuple or 1-D array; not a string, mapping or 0-d array (whose len() raises)."""
-    if isinstance(value, (str, bytes, dict)):
-        return False
-    try:
-        return np.ndim(value) == 1
-    except ValueError:  # ragged nesting
-        return False
+    """A list, tuple or 1-D array (a 0-d array has no len()). Never converts a list to an
+    array: a YAML alias bomb nests exponentially many items."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 1
+    return isinstance(value, (list, tuple))
 
 
 def _parse_origin(value, name: str) -> tuple[float, float]:

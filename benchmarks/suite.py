@@ -191,7 +191,7 @@ def section_incremental(quick: bool, repeats: int) -> list:
     for n in (64, 256):
         for name, speed, steps, warm in scenarios:
             traj = _trajectory(grid, n, speed, steps if not quick else min(steps, 12), warm)
-            inc_t, full_t, moved = [], [], []
+            inc_t, full_t, moved, fresh = [], [], [], 0
             parts = IncrementalPartition(grid)
             parts.update(traj[0])
             for positions in traj[1:]:
@@ -199,6 +199,7 @@ def section_incremental(quick: bool, repeats: int) -> list:
                 a = parts.update(positions)
                 inc_t.append(time.perf_counter() - t0)
                 moved.append(parts.last_update.get("moved", 0))
+                fresh += parts.last_update["mode"] == "full"
                 t0 = time.perf_counter()
                 b = gridcov.geodesic_voronoi(grid, positions)
                 full_t.append(time.perf_counter() - t0)
@@ -207,7 +208,8 @@ def section_incremental(quick: bool, repeats: int) -> list:
                          "from_scratch_s": float(np.median(full_t)),
                          "speedup": float(np.median(full_t) / np.median(inc_t)),
                          "mean_speedup_over_steps": float(np.sum(full_t) / np.sum(inc_t)),
-                         "robots_changing_cell_per_step": float(np.mean(moved)), "steps": len(inc_t)})
+                         "robots_changing_cell_per_step": float(np.mean(moved)), "steps": len(inc_t),
+                         "steps_recomputed_fresh": fresh})
     return rows
 
 
@@ -231,9 +233,13 @@ def section_cores(quick: bool, repeats: int) -> list:
                     _dist_flat=part._dist_flat)
                 return p.centroids
 
-            out[threads] = timed({"m": moments}, repeats)["m"]
+            out[threads] = timed({"m": moments, "p": lambda: gridcov.geodesic_voronoi(grid, sites)}, repeats)
+        rows.append({"case": "Dijkstra partition (two halves + exact fix-up), office 1024x1024, 64 sites",
+                     "one_core_s": out[1]["p"], "two_cores_s": out[2]["p"],
+                     "speedup": out[1]["p"] / out[2]["p"]})
         rows.append({"case": "moments (area, mass, centroids, cost), 1024x1024, 64 sites",
-                     "one_core_s": out[1], "two_cores_s": out[2], "speedup": out[1] / out[2]})
+                     "one_core_s": out[1]["m"], "two_cores_s": out[2]["m"],
+                     "speedup": out[1]["m"] / out[2]["m"]})
     finally:
         config.THREADS = saved
         gridcov._parallel._pool = None

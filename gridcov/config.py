@@ -46,3 +46,9 @@ THREADS = 0
 #: Dijkstra partitions of maps with at least this many cells run on two cores (two
 #: halves at once, joined exactly) when two are available; smaller ones on one.
 SPLIT_MIN_CELLS = 1 << 18
+
+#: An incremental partition update is replaced by a fresh one when the cells it would
+#: redo (moved robots' cells, plus twice the cells expected to be regrown by the queue)
+#: exceed this many times the free cells. Measured on a 1024 x 1024 office, 16 to 256
+#: robots, two cores: past it the fresh partition is faster. Results do not depend on it.
+INCREMENTAL_MAX_WORK = 1.35

@@ -2,14 +2,18 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import gridcov
 from gridcov import GridMap, synthetic
-from gridcov.incremental import IncrementalPartition, obstacle_table
+from scipy.sparse.csgraph import dijkstra
+
+from gridcov._kernels.incremental import octile_reach
+from gridcov.incremental import IncrementalPartition
 
 from conftest import MAPS
+from naive import motion_graph
 
 
 def assert_same(a, b):
@@ -18,10 +22,20 @@ def assert_same(a, b):
     np.testing.assert_array_equal(a.site_cells, b.site_cells)
 
 
-@settings(max_examples=60, deadline=None)
+@pytest.fixture(params=["always incremental", "fresh when cheaper"])
+def work_limit(request):
+    """The update itself, never replaced by a fresh partition, and the default policy."""
+    saved = gridcov.config.INCREMENTAL_MAX_WORK
+    if request.param == "always incremental":
+        gridcov.config.INCREMENTAL_MAX_WORK = float("inf")
+    yield
+    gridcov.config.INCREMENTAL_MAX_WORK = saved
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2 ** 31), n=st.integers(1, 9), p_free=st.floats(0.45, 1.0),
        jump=st.floats(0.0, 1.0))
-def test_random_walks_match_fresh_partitions(seed, n, p_free, jump):
+def test_random_walks_match_fresh_partitions(work_limit, seed, n, p_free, jump):
     rng = np.random.default_rng(seed)
     h, w = rng.integers(3, 36, 2)
     grid = GridMap(rng.random((h, w)) < p_free, resolution=0.1)
@@ -56,6 +70,20 @@ def test_real_map_walk_matches_and_reports():
     assert modes[0] == "full" and "incremental" in modes
 
 
+def test_fresh_partition_when_most_of_the_map_changes(monkeypatch):
+    monkeypatch.setattr(gridcov.config, "INCREMENTAL_MAX_WORK", 0.5)
+    grid = synthetic.empty_square(6.0, 0.1)
+    start = np.array([[1.05, 1.05], [4.95, 1.05], [1.05, 4.95], [4.95, 4.95]])
+    parts = IncrementalPartition(grid)
+    parts.update(start)
+    one_moves = start + [[0.1, 0.0], [0, 0], [0, 0], [0, 0]]       # a quarter of the map to redo
+    assert_same(parts.update(one_moves), gridcov.geodesic_voronoi(grid, one_moves))
+    assert parts.last_update["mode"] == "incremental"
+    all_move = one_moves + 0.1                                    # the whole map
+    assert_same(parts.update(all_move), gridcov.geodesic_voronoi(grid, all_move))
+    assert parts.last_update == {"mode": "full", "moved": 4}
+
+
 def test_standing_still_reuses_the_partition():
     grid = synthetic.u_passage(0.1)
     parts = IncrementalPartition(grid)
@@ -75,20 +103,30 @@ def test_controller_with_and_without_incremental_is_identical():
     np.testing.assert_array_equal(a.cost, b.cost)
 
 
-def test_obstacle_table_counts_boxes():
-    rng = np.random.default_rng(1)
-    grid = GridMap(rng.random((17, 23)) < 0.7)
-    table = obstacle_table(grid)
-    for _ in range(50):
-        r0, r1 = np.sort(rng.integers(0, 17, 2))
-        c0, c1 = np.sort(rng.integers(0, 23, 2))
-        count = table[r1 + 1, c1 + 1] - table[r0, c1 + 1] - table[r1 + 1, c0] + table[r0, c0]
-        assert count == (~grid.free[r0:r1 + 1, c0:c1 + 1]).sum()
+@pytest.mark.parametrize("seed", range(40))
+def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
+    """Oracle: scipy's Dijkstra from the site; a cell is marked exactly when its
+    geodesic distance equals the octile (obstacle-free) distance."""
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(1, 30, 2)
+    free = rng.random((h, w)) < rng.uniform(0.5, 1.0)
+    sr, sc = rng.integers(0, h), rng.integers(0, w)
+    free[sr, sc] = True
+    graph = motion_graph(free)
+    exact = dijkstra(graph, indices=sr * w + sc).reshape(h, w)
+    rr, cc = np.mgrid[0:h, 0:w]
+    a, b = np.abs(rr - sr), np.abs(cc - sc)
+    octile = np.maximum(a, b) + (np.sqrt(2) - 1) * np.minimum(a, b)
+    dist = np.full((h + 2) * (w + 2), -1, dtype=np.int64)
+    dist.reshape(h + 2, w + 2)[1:-1, 1:-1][free] = 0
+    reach = np.empty(h * w, dtype=np.uint8)
+    octile_reach(dist, w + 2, sr, sc, 0, h - 1, 0, w - 1, reach)
+    np.testing.assert_array_equal(reach.reshape(h, w).astype(bool), np.isclose(exact, octile, rtol=1e-12))
 
 
 @pytest.mark.parametrize("seed", range(6))
 def test_two_thread_update_matches_fresh_partitions(seed, monkeypatch):
-    """With the threshold at 0, refill and frontier run as two groups on two threads
+    """With the threshold at 0, the refill runs as two groups on two threads
     (and fresh partitions as two halves); the results still match bit for bit."""
     monkeypatch.setattr(gridcov.config, "SPLIT_MIN_CELLS", 0)
     rng = np.random.default_rng(seed)

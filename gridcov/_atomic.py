@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from .errors import OutputExistsError
 
@@ -46,3 +50,29 @@ def write_bytes(path, data: bytes, *, overwrite: bool = False) -> None:
 
 def write_text(path, text: str, *, overwrite: bool = False) -> None:
     write_bytes(path, text.encode("utf-8"), overwrite=overwrite)
+
+
+def json_ready(value):
+    """Plain JSON values for numpy scalars and arrays, paths and tuples; NaN and inf become
+    null (strict JSON has neither)."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def write_json(path, value, *, indent: int | None = 2, overwrite: bool = False) -> None:
+    """``value`` as strict JSON (see ``json_ready``), written atomically."""
+    write_text(path, json.dumps(json_ready(value), indent=indent, allow_nan=False) + "\n", overwrite=overwrite)

@@ -43,7 +43,7 @@ import numpy as np
 
 from . import __version__
 from . import density as densities
-from ._atomic import atomic_path, write_text
+from ._atomic import atomic_path, write_json, write_text
 from .coverage import Coverage, CoverageRun, Sensing, StopRule, start_positions
 from .deployment import Drive, plan_deployment
 from .errors import GridcovError, InputError, OutputExistsError
@@ -350,28 +350,8 @@ def versions() -> dict:
             "platform": platform.platform()}
 
 
-def _json_ready(value):
-    if isinstance(value, dict):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, Path):
-        return str(value)
-    if isinstance(value, np.ndarray):
-        return _json_ready(value.tolist())
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 def write_summary(out: Path, summary: dict) -> None:
-    write_text(out / "summary.json", json.dumps(_json_ready(summary), indent=2, allow_nan=False) + "\n",
-               overwrite=True)
+    write_json(out / "summary.json", summary, overwrite=True)
 
 
 def read_summary(out: Path) -> dict:

@@ -114,7 +114,7 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
-from ._atomic import write_text
+from ._atomic import write_json, write_text
 from .coverage import StopRule
 from .errors import GridcovError, InputError, OutputExistsError, describe
 from .maps import load_map
@@ -679,27 +679,11 @@ def read_parts(out_dir) -> dict:
 
 
 def _write_part(out: Path, row: dict) -> None:
-    write_text(out / "parts" / f"{row['task_id']}.json", json.dumps(_plain(row), allow_nan=False) + "\n",
-               overwrite=True)
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
+    write_json(out / "parts" / f"{row['task_id']}.json", row, indent=None, overwrite=True)
 
 
 def _write_record(out: Path, record: dict) -> None:
-    write_text(out / "sweep.json", json.dumps(_plain(record), indent=2, allow_nan=False) + "\n", overwrite=True)
+    write_json(out / "sweep.json", record, overwrite=True)
 
 
 # -- running -----------------------------------------------------------------------------------

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 from PIL import Image
 
@@ -19,7 +18,6 @@ from gridcov import sweep as sweeps
 from gridcov.cli import main
 from gridcov.errors import OutputExistsError
 from gridcov.runner import read_summary
-from gridcov.scenario import ScenarioError
 
 from conftest import MAPS, ROOT
 from worlds import u_world
@@ -144,7 +142,7 @@ def test_task_ids_survive_a_larger_grid_reordering_and_moved_maps(tmp_path, u_ma
 
 
 def test_base_scenario_named_densities_and_vary(tmp_path, u_map):
-    base = write_sweep(tmp_path, f"""
+    write_sweep(tmp_path, f"""
 [map]
 path = "{u_map}"
 inflate = 0.1

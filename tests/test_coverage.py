@@ -10,7 +10,10 @@ from hypothesis import strategies as st
 import gridcov
 from gridcov import Coverage, GridMap, InputError, SiteError, lloyd, synthetic
 
-from naive import polygon_area_centroid, polygon_second_moment, polyline_is_free, voronoi_cells_in_box
+from scipy.sparse.csgraph import dijkstra
+
+from conftest import MAPS
+from naive import motion_graph, polygon_area_centroid, polygon_second_moment, polyline_is_free, voronoi_cells_in_box
 
 
 @pytest.fixture(scope="module")
@@ -153,6 +156,31 @@ def test_cost_with_fast_marching_rises_only_by_a_hair():
         rise = np.diff(run.cost)
         assert (rise[run.moved.max(axis=1) > grid.resolution] < 0).all()
         assert (rise < 2e-3 * run.cost[1:]).all()
+
+
+def test_on_a_non_convex_map_only_the_partition_half_step_is_monotone():
+    """In a cell that wraps around a wall the mass centroid minimises the straight-line
+    second moment, not the geodesic one, so H can rise after a move (on the bundled maze,
+    5 robots: by up to 37 %). What holds on any map: for the new positions, their own
+    geodesic cells cost no more than the old cells would (oracle: scipy's Dijkstra from
+    each new site cell), and the best configuration kept is the cheapest seen."""
+    grid = gridcov.load_map(MAPS / "maze.yaml")
+    graph = motion_graph(grid.free, grid.resolution)
+    h, w = grid.shape
+    run = lloyd(grid, gridcov.start_positions(grid, 5, "random", seed=0), iterations=40)
+    assert (np.diff(run.cost) > 0).any()
+    old = gridcov.geodesic_voronoi(grid, run.positions[0])
+    for t in range(1, len(run.positions)):
+        new = gridcov.geodesic_voronoi(grid, run.positions[t])
+        cells = new.site_cells[:, 0] * w + new.site_cells[:, 1]
+        dist = dijkstra(graph, indices=cells)                       # (N, H*W) from the new sites
+        owner = old.labels.ravel()
+        on = owner >= 0
+        old_cells_cost = (dist[owner[on], np.flatnonzero(on)] ** 2).sum() * grid.cell_area
+        assert new.cost == pytest.approx(run.cost[t], rel=1e-12)
+        assert new.cost <= old_cells_cost * (1 + 1e-12)
+        old = new
+    assert run.best_cost == pytest.approx(run.cost.min(), rel=1e-12)
 
 
 @settings(max_examples=25, deadline=None)

@@ -21,6 +21,7 @@ import numpy as np
 import gridcov
 from gridcov import config, synthetic
 from gridcov.incremental import IncrementalPartition
+from gridcov.partition import Partition
 
 from . import peers
 
@@ -114,7 +115,7 @@ def section_partitions(quick: bool, repeats: int) -> list:
                                        peers_too=not (quick and n > 512)))
     office = synthetic_map("office", 1024)
     for k in (16, 256) if quick else (16, 256, 1024):
-        rows.append(partition_case(f"office 1024x1024", office, k, repeats))
+        rows.append(partition_case("office 1024x1024", office, k, repeats))
     for name, path in REAL_MAPS.items():
         rows.append(partition_case(name, gridcov.load_map(path), 64, repeats))
     return rows
@@ -126,19 +127,34 @@ def section_lloyd(quick: bool, repeats: int) -> list:
     grid = synthetic_map("office", 1024)
     grid, start = sites_on(grid, 64, seed=3)
     graph = peers.scipy_graph(grid.free, grid.resolution)
-    team = gridcov.Coverage(grid, start, max_speed=1.0)
-    scratch = gridcov.Coverage(grid, start, max_speed=1.0, incremental=False)
+    warm = gridcov.Coverage(grid, start, max_speed=1.0, incremental=False)
     for _ in range(3):
-        team.step()
-        scratch.step()
-    positions = team.positions
+        warm.step()
+    positions = warm.positions
 
-    def reference():
-        peers.scipy_lloyd_step(graph, grid, positions)
+    def consecutive_steps() -> dict:
+        """Seconds per step over a run of steps, as a user's loop sees them (the first,
+        which has no previous partition, not counted): the incremental and the
+        from-scratch controller and the partition alone, taken in turn at each step."""
+        teams = {"gridcov_step": gridcov.Coverage(grid, positions, max_speed=1.0),
+                 "gridcov_step_from_scratch": gridcov.Coverage(grid, positions, max_speed=1.0, incremental=False)}
+        for team in teams.values():
+            team.step()
+        times = {name: [] for name in (*teams, "partition_alone")}
+        for _ in range(max(20, 4 * repeats)):
+            now = teams["gridcov_step"].positions
+            for name, team in teams.items():
+                t0 = time.perf_counter()
+                team.step()
+                times[name].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            gridcov.geodesic_voronoi(grid, now)
+            times["partition_alone"].append(time.perf_counter() - t0)
+        return {name: float(np.median(v)) for name, v in times.items()}
 
-    t = timed({"gridcov_step": team.step, "gridcov_step_from_scratch": scratch.step,
-               "partition_alone": lambda: gridcov.geodesic_voronoi(grid, team.positions),
-               "scipy_numpy_step": reference}, repeats)
+    consecutive_steps()  # compile and warm
+    t = consecutive_steps()
+    t["scipy_numpy_step"] = timed({"s": lambda: peers.scipy_lloyd_step(graph, grid, positions)}, repeats)["s"]
     rows.append({"case": "Lloyd step, office 1024x1024, 64 robots, 1 m/s", **{f"{k}_s": v for k, v in t.items()},
                  "step_vs_partition": t["gridcov_step"] / t["partition_alone"],
                  "scratch_step_vs_partition": t["gridcov_step_from_scratch"] / t["partition_alone"],
@@ -198,6 +214,9 @@ def section_incremental(quick: bool, repeats: int) -> list:
                 t0 = time.perf_counter()
                 a = parts.update(positions)
                 inc_t.append(time.perf_counter() - t0)
+                # the next update reads this partition's cell boxes; the controller computes
+                # those moments for the centroids anyway, so they are not counted here
+                a.bounding_boxes
                 moved.append(parts.last_update.get("moved", 0))
                 fresh += parts.last_update["mode"] == "full"
                 t0 = time.perf_counter()
@@ -227,7 +246,7 @@ def section_cores(quick: bool, repeats: int) -> list:
             gridcov._parallel._pool = None
 
             def moments():
-                p = gridcov.geodesic_voronoi.__globals__["Partition"](
+                p = Partition(
                     grid=part.grid, sites=part.sites, site_cells=part.site_cells, method=part.method,
                     density=part.density, snapped=part.snapped, _labels_flat=part._labels_flat,
                     _dist_flat=part._dist_flat)
@@ -243,7 +262,8 @@ def section_cores(quick: bool, repeats: int) -> list:
     finally:
         config.THREADS = saved
         gridcov._parallel._pool = None
-    # several maps at once: kernels release the GIL, so two threads run two partitions
+    # several maps at once: kernels release the GIL, so two threads run two partitions,
+    # each on one core; against the same two one after another, each split on both cores
     other = synthetic_map("random", 1024)
     other, other_sites = sites_on(other, 64)
 
@@ -257,10 +277,17 @@ def section_cores(quick: bool, repeats: int) -> list:
         gridcov.geodesic_voronoi(grid, sites)
         t.join()
 
-    t = timed({"sequential": sequential, "concurrent": concurrent}, repeats)
-    rows.append({"case": "two maps at once (office + random, 1024x1024, 64 sites each)",
-                 "one_core_s": t["sequential"], "two_cores_s": t["concurrent"],
-                 "speedup": t["sequential"] / t["concurrent"]})
+    try:
+        t_seq = timed({"s": sequential}, repeats)["s"]
+        config.THREADS = 1
+        gridcov._parallel._pool = None
+        t_one_each = timed({"c": concurrent}, repeats)["c"]
+    finally:
+        config.THREADS = saved
+        gridcov._parallel._pool = None
+    rows.append({"case": "two maps (office + random, 1024x1024, 64 sites each): one after another on "
+                         "both cores, or at once on one core each",
+                 "one_core_s": t_seq, "two_cores_s": t_one_each, "speedup": t_seq / t_one_each})
     return rows
 
 
@@ -301,32 +328,41 @@ def section_compile(quick: bool, repeats: int) -> list:
 # -- memory ----------------------------------------------------------------------------------
 _MEMORY = """
 import sys, gridcov, numpy as np
-def hwm():
+from gridcov import _memory
+def status(key):
     for line in open('/proc/self/status'):
-        if line.startswith('VmHWM'):
+        if line.startswith(key):
             return int(line.split()[1]) * 1024
 n, method = int(sys.argv[1]), sys.argv[2]
 grid = gridcov.synthetic.office(n * 0.05, n * 0.05)
 sites = gridcov.start_positions(grid, 64, "random")
-gridcov.geodesic_voronoi(gridcov.synthetic.office(3.2, 3.2), [[1.0, 1.0]], method=method)
-gridcov.density.uniform(grid)
-grid.components()
-before = hwm()
+gridcov.geodesic_voronoi(gridcov.synthetic.office(3.2, 3.2), [[1.0, 1.0]], method=method).centroids
+grid = gridcov.GridMap(grid.free, 0.05)   # no cached density or components
+estimate = _memory.partition_bytes(grid, method, None, False)
+with open('/proc/self/clear_refs', 'w') as fh:
+    fh.write('5')  # the high-water mark restarts from the current resident size
+before = status('VmRSS')
 part = gridcov.geodesic_voronoi(grid, sites, method=method)
 part.centroids
-print(before, hwm(), n * n)
+print(before, status('VmHWM'), n * n, estimate)
 """
 
 
 def section_memory(quick: bool, repeats: int) -> list:
+    """Peak resident growth of one partition and its centroids (uniform density), in a
+    fresh interpreter, against gridcov/_memory.py's estimate."""
     rows = []
+    # glibc otherwise raises its mmap threshold after a large free, and later arrays reuse
+    # memory that is still resident, which the high-water mark cannot see
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MALLOC_MMAP_THRESHOLD_": "65536"}
     for n in (1024, 2048) if quick else (1024, 2048, 4096):
         for method in ("dijkstra", "fmm"):
             out = subprocess.run([sys.executable, "-c", _MEMORY, str(n), method], capture_output=True,
-                                 text=True, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-            before, after, cells = map(int, out.stdout.split())
+                                 text=True, check=True, env=env)
+            before, after, cells, estimate = map(int, out.stdout.split())
             rows.append({"case": f"office {n}x{n}, 64 sites, {method}", "peak_extra_bytes": after - before,
-                         "bytes_per_cell": (after - before) / cells})
+                         "bytes_per_cell": (after - before) / cells, "estimated_bytes": estimate,
+                         "peak_vs_estimate": (after - before) / estimate})
     return rows
 
 
@@ -402,7 +438,7 @@ def write(results: dict, out: Path) -> None:
 
 
 def to_markdown(results: dict) -> str:
-    lines = [f"# gridcov benchmarks", "", f"{results['machine']}", ""]
+    lines = ["# gridcov benchmarks", "", f"{results['machine']}", ""]
     for section, rows in results["sections"].items():
         if not rows:
             continue

@@ -97,3 +97,21 @@ class ProgressLine:
             self.stream.write("\n")
             self.stream.flush()
             self.open = False
+
+
+def run_with_progress(ctx, command: str, progress, interrupted, work):
+    """``work()``, closing the progress line however it ends. ``interrupted`` (a run or
+    sweep stopped by Ctrl-C or SIGTERM after saving what it had) is reported in one line
+    and exits with its code (130 or 143)."""
+    try:
+        result = work()
+    except BaseException as exc:
+        if progress is not None:
+            progress.finish()
+        if isinstance(exc, interrupted):
+            click.echo(f"{command}: {exc}", err=True)
+            ctx.exit(exc.exit_code)
+        raise
+    if progress is not None:
+        progress.finish()
+    return result

@@ -11,7 +11,8 @@ from ..errors import MapFileError
 from ..partition import METHODS
 from ..runner import RunInterrupted, output_dir, resume_run, run_scenario
 from ..scenario import UNLIMITED, Scenario, load_scenario
-from .options import ProgressLine, checked, map_options, overwrite_option, parse_times, quiet_option
+from .options import (ProgressLine, checked, map_options, overwrite_option, parse_times, quiet_option,
+                      run_with_progress)
 
 # option name -> scenario key it overrides
 OVERRIDES = {
@@ -122,20 +123,15 @@ def run(ctx, source, out, overwrite, resume, quiet, density, **options):
                                "leave out the other options")
     elif out is None:
         raise click.UsageError("--resume needs --out DIR (the run folder), or the MAP|SCENARIO it ran")
-    try:
-        if resume:
-            result = resume_run(out if out is not None else output_dir(scenario), scenario=scenario,
-                                progress=progress, catch_sigterm=True, command=command)
-        else:
-            result = run_scenario(scenario, out, overwrite=overwrite, progress=progress, catch_sigterm=True,
-                                  command=command, source=_source_name(source))
-    except RunInterrupted as exc:
-        if progress is not None:
-            progress.finish()
-        click.echo(f"gridcov run: {exc}", err=True)
-        ctx.exit(exc.exit_code)
-    if progress is not None:
-        progress.finish()
+    if resume:
+        def work():
+            return resume_run(out if out is not None else output_dir(scenario), scenario=scenario,
+                              progress=progress, catch_sigterm=True, command=command)
+    else:
+        def work():
+            return run_scenario(scenario, out, overwrite=overwrite, progress=progress, catch_sigterm=True,
+                                command=command, source=_source_name(source))
+    result = run_with_progress(ctx, "gridcov run", progress, RunInterrupted, work)
     if not quiet:
         s = result.summary
         state = f"settled after {s['converged_step']} steps" if s["converged"] else f"stopped after {s['steps']} steps"

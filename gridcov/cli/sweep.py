@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .options import ProgressLine, quiet_option
+from .options import ProgressLine, quiet_option, run_with_progress
 
 
 def _duration(seconds: float) -> str:
@@ -78,16 +78,9 @@ def sweep(ctx, sweep_file, out, scheduler, workers, retry_failed, dry_run, quiet
                    f"{len(state['todo'])} to run")
         return
     progress = None if quiet else _Progress()
-    try:
-        result = run_sweep(grid, out, scheduler=scheduler, workers=workers, retry_failed=retry_failed,
-                           progress=progress, catch_sigterm=True)
-    except SweepInterrupted as exc:
-        if progress is not None:
-            progress.finish()
-        click.echo(f"gridcov sweep: {exc}", err=True)
-        ctx.exit(exc.exit_code)
-    if progress is not None:
-        progress.finish()
+    result = run_with_progress(ctx, "gridcov sweep", progress, SweepInterrupted,
+                               lambda: run_sweep(grid, out, scheduler=scheduler, workers=workers,
+                                                 retry_failed=retry_failed, progress=progress, catch_sigterm=True))
     failed = sum(1 for r in result.rows if r["status"] == "failed")
     if failed:
         click.echo(f"gridcov sweep: warning: {failed} task{'s' if failed != 1 else ''} failed; their error is in "

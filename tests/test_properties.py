@@ -360,7 +360,7 @@ def _short_run(value):
     return value
 
 
-@garbage_test(sorted(LLOYD_ARGS) + ["iterations"], 400)
+@garbage_test(sorted(LLOYD_ARGS) + ["iterations"], 480)
 def test_lloyd_garbage(name, value):
     if name == "iterations":
         _call(lloyd, SMALL_GRID, GOOD_SITES, iterations=_short_run(value))
@@ -375,7 +375,6 @@ def test_lloyd_garbage(name, value):
         _call(lambda: Coverage(SMALL_GRID, **kwargs).step())
 
 
-
 @garbage_test(["free", "resolution", "origin", "unknown", "name"], 300)
 def test_gridmap_garbage(name, value):
     kwargs = {"free": np.ones((3, 4), bool), "resolution": 0.1, "origin": (0.0, 0.0),
@@ -383,11 +382,9 @@ def test_gridmap_garbage(name, value):
     _call(lambda: GridMap(kwargs.pop("free"), **kwargs).summary())
 
 
-
 @garbage_test(["world_to_cell", "cell_to_world", "contains", "is_free", "inflate"], 300)
 def test_gridmap_methods_garbage(method, value):
     _call(getattr(SMALL_GRID, method), value)
-
 
 
 @garbage_test(["n", "mode", "seed"], 300)
@@ -414,7 +411,6 @@ DENSITY_CALLS = {
 @garbage_test(sorted(DENSITY_CALLS), 400)
 def test_density_garbage(name, value):
     _call(DENSITY_CALLS[name], SMALL_GRID, value)
-
 
 
 @garbage_test(["radius", "falloff", "scale"], 200)
@@ -447,7 +443,6 @@ def test_synthetic_garbage(name, value):
     _call(SYNTHETIC_CALLS[name], value)
 
 
-
 @garbage_test(["path", "resolution", "origin", "negate", "free_thresh", "occupied_thresh",
                "mode", "unknown", "max_cells", "colour"], 200)
 def test_load_map_garbage(name, value):
@@ -456,7 +451,6 @@ def test_load_map_garbage(name, value):
         _call(gridcov.load_map, value)
     else:
         _call(gridcov.load_map, path, **{name: value})
-
 
 
 @garbage_test(["grid", "path", "overwrite"], 100)
@@ -470,7 +464,6 @@ def test_save_map_garbage(name, value):
         _call(gridcov.save_map, kwargs.pop("grid"), kwargs.pop("path"), **kwargs)
 
 
-
 @garbage_test(["run", "goals", "detection", "covered_fraction"], 200)
 def test_methods_taking_arguments_garbage(method, value):
     team = Coverage(SMALL_GRID, GOOD_SITES, max_speed=0.5)
@@ -480,7 +473,6 @@ def test_methods_taking_arguments_garbage(method, value):
         _call(team.goals, value)
     else:
         _call(getattr(gridcov.Sensing(radius=1.0), method), value)
-
 
 
 @pytest.mark.parametrize("target", sorted(GARBAGE_TARGETS))

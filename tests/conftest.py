@@ -24,6 +24,24 @@ def small_free():
     return free
 
 
+@pytest.fixture
+def no_mp4_encoder(monkeypatch):
+    """OpenCV as on a machine where no MP4 encoder opens."""
+    import cv2
+
+    class Closed:
+        def __init__(self, *args):
+            pass
+
+        def isOpened(self):
+            return False
+
+        def release(self):
+            pass
+
+    monkeypatch.setattr(cv2, "VideoWriter", Closed)
+
+
 # CI runs the same examples every time, so main is red only for a real change; the
 # "explore" profile draws fresh random examples: pytest --hypothesis-profile=explore
 from hypothesis import settings  # noqa: E402

@@ -153,20 +153,7 @@ def test_mp4_has_every_frame_and_the_held_last_one(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mp4"]
 
 
-def test_no_mp4_encoder_is_a_note_not_an_error(tmp_path, monkeypatch):
-    import cv2
-
-    class Closed:
-        def __init__(self, *args):
-            pass
-
-        def isOpened(self):
-            return False
-
-        def release(self):
-            pass
-
-    monkeypatch.setattr(cv2, "VideoWriter", Closed)
+def test_no_mp4_encoder_is_a_note_not_an_error(tmp_path, no_mp4_encoder):
     writer = render.AnimationWriter(tmp_path / "a.gif", tmp_path / "a.mp4", fps=10)
     for f in frames_of(2):
         writer.add(f)

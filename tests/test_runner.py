@@ -332,20 +332,7 @@ def test_default_output_folder_is_named_after_the_scenario(map_path, tmp_path, m
     assert output_dir(scenario, "elsewhere") == Path("elsewhere")
 
 
-def test_mp4_note_when_no_encoder(map_path, tmp_path, monkeypatch):
-    import cv2
-
-    class Closed:
-        def __init__(self, *args):
-            pass
-
-        def isOpened(self):
-            return False
-
-        def release(self):
-            pass
-
-    monkeypatch.setattr(cv2, "VideoWriter", Closed)
+def test_mp4_note_when_no_encoder(map_path, tmp_path, no_mp4_encoder):
     result = run_scenario(scenario_for(map_path, motion={"iterations": 3}, output={"animation": True}),
                           tmp_path / "run")
     assert "cannot encode MPEG-4" in result.summary["notes"]["mp4"]

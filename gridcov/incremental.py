@@ -12,14 +12,14 @@ scratch costs a full Dijkstra; here only what can change is redone:
    while refilling) and the robots' new cells, the Dijkstra queue lowers what can be
    lowered, relabelling ties toward the lowest index as it goes.
 
-When the moved robots' cells and the expected holes make up most of the map, a fresh
-partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``).
-
 Every stored value is then the length of a real path to some robot, and no edge can
 lower its neighbour any more: the distances are the shortest ones and the labels those
 of the lowest-index nearest robot, bit for bit what ``geodesic_voronoi`` returns (tested
 on many random runs). Only the Dijkstra engine updates this way; fast marching values
 depend on the marching order and are always recomputed.
+
+When the moved robots' cells and the expected holes make up most of the map, a fresh
+partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``).
 """
 
 from __future__ import annotations

@@ -82,10 +82,11 @@ def memory_budget() -> int | None:
     return budget or None
 
 
-def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: bool = False) -> int:
+def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: bool = False,
+                    weighted: bool = False) -> int:
     """Peak bytes :func:`gridcov.geodesic_voronoi` allocates for these arguments: the
     largest of its three phases (density, snapping, kernels), each on top of what the
-    phases before it keep."""
+    phases before it keep. ``weighted``: weighted cells (see gridcov.weighted)."""
     from .density import is_prepared
 
     h, w = grid.shape
@@ -98,6 +99,10 @@ def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: boo
     else:
         kernel = cells * (KERNEL_BYTES_PER_CELL[method] + (WAYPOINT_BYTES_PER_CELL if first_waypoints else 0))
         kernel += _BUCKET_ENTRIES[method](h, w) * (4 if cells < 2 ** 31 else 8)
+    if weighted:
+        from .weighted import weighted_bytes_per_cell
+
+        kernel += cells * weighted_bytes_per_cell(method, first_waypoints)
     field = making_field = 0
     if not is_prepared(grid, density):
         field = h * w * DENSITY_BYTES_PER_CELL
@@ -108,12 +113,13 @@ def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: boo
     return max(making_field, field + snapping, field + snapped + kernel)
 
 
-def check_partition_memory(grid, method: str, density, first_waypoints: bool, snap: bool = False) -> None:
+def check_partition_memory(grid, method: str, density, first_waypoints: bool, snap: bool = False,
+                           weighted: bool = False) -> None:
     """Raise :class:`MemoryLimitError` when the partition would exceed the budget."""
     budget = memory_budget()
     if budget is None:
         return
-    needed = partition_bytes(grid, method, density, first_waypoints, snap)
+    needed = partition_bytes(grid, method, density, first_waypoints, snap, weighted)
     if needed <= budget:
         return
     h, w = grid.shape

@@ -7,6 +7,9 @@ marching, whose distances approximate the Euclidean length of the shortest free 
 
 Ties go to the lowest site index. Two sites in one cell: Dijkstra gives it to the lower
 index (the other's is empty until it moves); fmm and anyangle, from exact positions, share it.
+
+With ``weights=`` the cells are weighted: power cells (a cell goes to the site
+minimising d^2 - w_i) or multiplicative ones (d / w_i); see :mod:`gridcov.weighted`.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
 from .sites import nearest_free_cell, prepare_sites
+from .weighted import KINDS, all_equal, check_weights, weighted_dijkstra, weighted_fmm
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,6 +54,11 @@ class Partition:
         The density the masses were taken with (uniform, 1 per m^2, when none was given).
     snapped : (N,) ndarray of bool
         Which sites ``snap=True`` moved to free space.
+    weights : (N,) ndarray of float or None
+        The sites' weights of weighted cells (None for plain cells, and for equal
+        weights, whose cells are the plain ones); ``kind`` says which.
+    kind : str or None
+        ``"power"`` or ``"multiplicative"`` for weighted cells, else None.
 
     Derived on first use: ``area``, ``mass``, ``centroids``, ``neighbors``, ``cost``,
     ``unreachable_cells``, ``unreachable_fraction``, ``unreachable_components``,
@@ -73,6 +82,8 @@ class Partition:
     _dist_flat: np.ndarray = field(repr=False)
     _first_waypoint: np.ndarray | None = field(default=None, repr=False)
     pivots: object | None = field(default=None, repr=False)   # "anyangle": its anyangle.TautPaths
+    weights: np.ndarray | None = None
+    kind: str | None = None
 
     @property
     def labels(self) -> np.ndarray:
@@ -88,11 +99,12 @@ class Partition:
 
     @classmethod
     def from_flat(cls, grid: GridMap, sites, site_cells, method: str, density, snapped, labels, distance,
-                  first_waypoint=None, pivots=None) -> "Partition":
+                  first_waypoint=None, pivots=None, *, weights=None, kind=None) -> "Partition":
         """A partition from flat padded arrays (see the class docstring), as the engines
         and the incremental update make them; the arrays are taken as they are."""
         return cls(grid=grid, sites=sites, site_cells=site_cells, method=method, density=density, snapped=snapped,
-                   _labels_flat=labels, _dist_flat=distance, _first_waypoint=first_waypoint, pivots=pivots)
+                   _labels_flat=labels, _dist_flat=distance, _first_waypoint=first_waypoint, pivots=pivots,
+                   weights=weights, kind=kind)
 
     @property
     def flat_labels(self) -> np.ndarray:
@@ -271,7 +283,8 @@ def centroids_from_moments(grid: GridMap, sums: np.ndarray) -> np.ndarray:
 
 
 def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=None,
-                     snap: bool = False, order: int = 2, first_waypoints: bool = False) -> Partition:
+                     snap: bool = False, order: int = 2, first_waypoints: bool = False,
+                     weights=None, kind: str = "power") -> Partition:
     """The geodesic Voronoi partition of ``grid``'s free space by ``sites``.
 
     Parameters
@@ -296,6 +309,13 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
         Also find, for each cell, the first point after the site on its shortest path
         (the cell itself where the site sees it, else a cell or with "anyangle" a corner past
         which it turns): the direction to it is the path's first step (the geodesic law's).
+    weights : (N,) array_like, optional
+        Weighted cells: with ``kind="power"`` a cell goes to the site minimising
+        d^2 - w_i (w in m^2, any finite numbers), with ``kind="multiplicative"`` to the
+        one minimising d / w_i (w > 0). Ties go to the lowest index. Equal weights give
+        the plain partition, bit for bit. ``distance`` is then each cell's distance to
+        the site that owns it. See :mod:`gridcov.weighted` for the method and its cost.
+    kind : {"power", "multiplicative"}
 
     Returns
     -------
@@ -306,17 +326,26 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     method = choice(method, "method", METHODS)
     order = int_choice(order, "order", (1, 2))
     snap, first_waypoints = flag(snap, "snap"), flag(first_waypoints, "first_waypoints")
-    check_partition_memory(grid, method, density, first_waypoints, snap)
+    kind = choice(kind, "kind", KINDS)
+    check_partition_memory(grid, method, density, first_waypoints, snap, weighted=weights is not None)
     phi = as_density(grid, density)
     pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
-    if method == "anyangle":                # with the pivots that give the exact paths
+    w = None if weights is None else check_weights(weights, len(pts), kind)
+    if w is not None and all_equal(w):
+        w = None    # the plain argmin, decided by the plain engine: bit for bit
+    if w is not None and method == "dijkstra":
+        (labels, dist, waypoints), pivots = weighted_dijkstra(grid, pts, cells, w, kind, first_waypoints), None
+    elif w is not None:
+        (labels, dist, waypoints), pivots = weighted_fmm(grid, pts, w, kind, order, first_waypoints), None
+    elif method == "anyangle":                # with the pivots that give the exact paths
         labels, dist, waypoints, pivots = anyangle.run(grid, pts, first_waypoints)
     elif method == "dijkstra":
         (labels, dist, waypoints), pivots = _run_dijkstra(grid, pts, cells, first_waypoints), None
     else:
         (labels, dist, waypoints), pivots = _run_fmm(grid, pts, order, first_waypoints), None
     return Partition.from_flat(grid, readonly(pts), readonly(cells), method, phi, readonly(snapped), readonly(labels),
-                               readonly(dist), None if waypoints is None else readonly(waypoints), pivots)
+                               readonly(dist), None if waypoints is None else readonly(waypoints), pivots,
+                               weights=None if w is None else readonly(w), kind=None if w is None else kind)
 
 
 def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool):

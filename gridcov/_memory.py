@@ -35,6 +35,7 @@ from __future__ import annotations
 import os
 
 from . import config
+from ._parallel import worker_count
 from .errors import InputError, MemoryLimitError, describe
 
 KERNEL_BYTES_PER_CELL = {"dijkstra": 12, "fmm": 14, "anyangle": 21}
@@ -100,8 +101,6 @@ def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: boo
         kernel = cells * (KERNEL_BYTES_PER_CELL[method] + (WAYPOINT_BYTES_PER_CELL if first_waypoints else 0))
         kernel += _BUCKET_ENTRIES[method](h, w) * (4 if cells < 2 ** 31 else 8)
     if weighted:
-        from .weighted import weighted_bytes_per_cell
-
         kernel += cells * weighted_bytes_per_cell(method, first_waypoints)
     field = making_field = 0
     if not is_prepared(grid, density):
@@ -111,6 +110,18 @@ def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: boo
     if snap and not grid.memoized("nearest_free"):
         snapping, snapped = h * w * SNAP_BYTES_PER_CELL, h * w * SNAP_CACHED_BYTES_PER_CELL
     return max(making_field, field + snapping, field + snapped + kernel)
+
+
+def weighted_bytes_per_cell(method: str, first_waypoints: bool) -> int:
+    """Working bytes per cell of weighted cells besides the plain partition's (see
+    gridcov.weighted): fronts in two groups on two cores."""
+    groups = 2 if worker_count() >= 2 else 1
+    if method == "dijkstra":
+        # per group: incumbent label, distance and key, front distance, seen flag, touched list
+        per_group = 4 + 8 + 8 + 8 + 1 + 8 + (32 if first_waypoints else 0)
+        return 8 + groups * per_group
+    # per march in flight (one per core): travel time, labels, state; plus the argmin
+    return groups * (14 + (16 if first_waypoints else 0)) + 20 + (16 if first_waypoints else 0)
 
 
 def check_partition_memory(grid, method: str, density, first_waypoints: bool, snap: bool = False,

@@ -17,6 +17,12 @@ SEEDING_MODES = ("farthest", "kmeans++")
 FALLOFFS = ("exponential", "linear", "none")
 #: What goal assignment minimises (:func:`gridcov.assign_goals`).
 OBJECTIVES = ("total", "longest")
+#: Weighted cell kinds (:func:`gridcov.geodesic_voronoi` ``kind=``).
+CELL_KINDS = ("power", "multiplicative")
+#: Feed-forward terms for a moving density (:class:`gridcov.Coverage`).
+FEEDFORWARDS = ("tvd-d1", "dcdt")
+#: What a moving Gaussian does at its path's end (:class:`gridcov.moving.MovingGaussians`).
+PATH_MODES = ("stop", "loop", "bounce")
 #: Why a run stopped (:class:`gridcov.stepping.StopRule`), said in words by :func:`stop_words`.
 STOP_REASONS = ("settled", "cycle", "steps")
 
@@ -34,4 +40,4 @@ def stop_words(reason: str, steps: int, *, converged_step=None, cycle=None, limi
     return f"stopped at the step limit {steps}"
 
 __all__ = ["METHODS", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS", "OBJECTIVES", "STOP_REASONS",
-           "stop_words"]
+           "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES"]

@@ -12,10 +12,20 @@ Invariants: every robot ends every step in free space, and when it jumps, inside
 cell; for a fixed partition, a goal that is its cell's mass centroid minimises that
 cell's cost. H need not fall at every step on a grid or a non-convex map (README,
 "Coverage from Python", says when it can rise); a run keeps its cheapest state.
+
+Robots that differ: ``max_speed`` may give each robot its own top speed; ``weights``
+give weighted cells (``kind="power"`` or ``"multiplicative"``, see
+:func:`gridcov.geodesic_voronoi`), and ``capacity`` adapts the weights every step so
+that each robot's share of the mass follows its capacity (see :mod:`gridcov.balance`);
+the centroid law is unchanged, and robots walk shortest paths over the whole map (a
+weighted cell need not contain the path to it). A moving density (see
+:mod:`gridcov.moving`) is taken at each step's time; with ``feedforward="tvd-d1"`` the
+goals also anticipate the centroids' motion (see :mod:`gridcov.tracking`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Iterator
@@ -23,14 +33,18 @@ from typing import Iterator
 import numpy as np
 
 from ._kernels.common import padded_state
-from ._validate import choice, positive_int, positive_number, readonly
-from .choices import CENTROID_LAWS, METHODS, START_MODES
+from ._validate import choice, finite_real, positive_int, positive_number, readonly
+from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, balanced_from, check_capacity, check_speeds
+from .choices import CENTROID_LAWS, FEEDFORWARDS, METHODS, START_MODES
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
 from .incremental import IncrementalPartition
-from .motion import geodesic_gradient, gradient_step, move, project_goals, project_to_cells, walk
+from .motion import FreePaths, geodesic_gradient, gradient_step, move, project_goals, project_to_cells, walk
+from .moving import as_moving, field_key
+from .tracking import feedforward_goals
 from .partition import Partition, geodesic_voronoi
+from .weighted import KINDS, all_equal, check_weights
 from .sites import prepare_sites
 from .sensing import Sensing, check_partition
 from .starts import resolve_start, start_positions
@@ -93,6 +107,9 @@ class CoverageRun(Trajectory):
     timings: dict = field(default_factory=dict)
     stop_reason: str = "steps"
     cycle: tuple | None = None
+    weights: np.ndarray | None = None   # (T + 1, N) the cells' weights at each state (weighted cells)
+    shares: np.ndarray | None = None    # (T + 1, N) each robot's share of the mass (weighted cells)
+    targets: np.ndarray | None = None   # (N,) the shares balancing aims at (with capacities)
 
     def plot(self, **kwargs):
         """A matplotlib figure of the run's end: the final partition, the robots, their
@@ -103,12 +120,25 @@ class CoverageRun(Trajectory):
 
     @classmethod
     def from_record(cls, record: RunRecord, grid: GridMap, dt: float, *, sensing: bool, settings: dict,
-                    timings: dict) -> "CoverageRun":
-        """The run a finished record describes; ``sensing``: whether it has sensing values."""
+                    timings: dict, final_weights=None, balancer=None) -> "CoverageRun":
+        """The run a finished record describes; ``sensing``: whether it has sensing values;
+        ``final_weights``: the weights of the final state, for a weighted team."""
+        weighted = {}
+        if final_weights is not None:
+            final = record.final_partition
+            weighted = dict(weights=readonly(np.array(record.extra("weights") + [final_weights])),
+                            shares=readonly(np.array(record.extra("shares") + [final.mass / final.mass.sum()])),
+                            targets=None if balancer is None else readonly(balancer.target_mass(final) / final.mass.sum()))
         return cls(grid=grid, dt=dt, paths=record.paths, settings=settings, timings=timings,
                    detection=readonly(record.detection) if sensing else None,
                    covered_fraction=readonly(record.covered_fraction) if sensing else None,
-                   **record.run_fields())
+                   **record.run_fields(), **weighted)
+
+    @property
+    def balanced_step(self) -> int | None:
+        """The first step from which every share stayed within the run's ``balance_tol``
+        (1 %) of its target (with capacities), else None."""
+        return balanced_from(self.shares, self.targets, self.settings.get("balance_tol", DEFAULT_TOL))
 
 
 class Coverage:
@@ -129,15 +159,17 @@ class Coverage:
                 f"method={self.method!r}, centroid={self.centroid!r}, max_speed {speed}, dt {self.dt:g} s)")
 
     def __init__(self, grid: GridMap, start, *, density=None, method: str = "dijkstra",
-                 centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
+                 centroid: str = "projected", max_speed=None, dt: float = 1.0,
                  tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
-                 order: int = 2, incremental: bool = True):
+                 order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
+                 capacity=None, balance_tol: float = DEFAULT_TOL,
+                 balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
+                 start_time: float = 0.0):
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
         self.grid = grid
         self.method = choice(method, "method", METHODS)
         self.centroid = choice(centroid, "centroid", CENTROID_LAWS)
-        self.max_speed = None if max_speed is None else positive_number(max_speed, "max_speed")
         self.dt = positive_number(dt, "dt")
         self.tol = positive_number(tol, "tol", allow_zero=True)
         self.patience = positive_int(patience, "patience")
@@ -145,21 +177,42 @@ class Coverage:
             raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
         self.sensing = sensing
         self.order = order
-        self.density = as_density(grid, density)
+        if not finite_real(start_time):
+            raise InputError(f"start_time: expected a finite number, got {describe(start_time)}")
+        self.start_time = float(start_time)
+        self._moving = as_moving(density)
+        if self._moving is not None:
+            self._moving.check(grid)
+            self._static_density = None
+        else:
+            self._static_density = as_density(grid, density)
+        self._fields: dict = {}
         positions, _, _ = prepare_sites(grid, start, name="start")
         if len(positions) > grid.free_count:
             raise InputError(f"start: {len(positions)} robots do not fit in {grid.free_count} free cells")
+        n = len(positions)
+        self.max_speed = check_speeds(max_speed, n)
+        self.kind = choice(kind, "kind", KINDS)
+        self.balancer = None
+        self._weights = None if weights is None else readonly(check_weights(weights, n, self.kind))
+        if capacity is not None:
+            self.balancer = Balancer(check_capacity(capacity, n, self.max_speed), self.kind, self._weights,
+                                     tol=balance_tol, iterations=balance_iterations)
+            self._weights = readonly(self.balancer.weights.copy())
+        self.feedforward = None if feedforward is None else choice(feedforward, "feedforward", FEEDFORWARDS)
         self._positions = positions
         self._state = padded_state(grid.free)
         self._partition: Partition | None = None
+        self._free_paths: FreePaths | None = None
         # Dijkstra cells are updated from the previous step (the same result, faster);
-        # the geodesic law needs waypoints, which only a fresh computation gives. Fast
+        # the geodesic law and the feed-forward need waypoints, which only a fresh
+        # computation gives, and weighted cells are always computed afresh. Fast
         # marching and the any-angle engine start from the exact positions and compute
         # afresh: a robot's move changes the value of every corner its paths bend at, and
         # which cells that reaches is known only once the flood has run.
-        self._incremental = (IncrementalPartition(grid, density=self.density)
+        self._incremental = (IncrementalPartition(grid, density=self._static_density)
                              if incremental and self.method == "dijkstra" and self.centroid == "projected"
-                             else None)
+                             and self.feedforward is None else None)
         self.index = 0
         self.last_record: RunRecord | None = None
 
@@ -169,19 +222,51 @@ class Coverage:
         return self._positions.copy()
 
     @property
+    def weights(self) -> np.ndarray | None:
+        """(N,) the cells' weights at the current step (None: plain cells)."""
+        return None if self._weights is None else self._weights.copy()
+
+    @property
+    def time(self) -> float:
+        """Seconds at the current step: ``start_time + index * dt``."""
+        return self.start_time + self.index * self.dt
+
+    @property
+    def density(self) -> np.ndarray:
+        """The density field at the current step (a moving density at :attr:`time`)."""
+        return self.density_at(self.time)
+
+    def density_at(self, t: float) -> np.ndarray:
+        """The density field at ``t`` seconds (the static one whatever ``t``)."""
+        if self._moving is None:
+            return self._static_density
+        field = self._fields.get(t)
+        if field is None:
+            field = self._moving.at(self.grid, t)
+            self._fields = {k: v for k, v in self._fields.items() if k >= self.time} | {t: field}
+        return field
+
+    @property
     def partition(self) -> Partition:
-        """The partition at the current positions."""
+        """The partition at the current positions (and weights and density)."""
         if self._partition is None:
-            if self._incremental is not None:
-                self._partition = self._incremental.update(self._positions)
-            else:
-                self._partition = geodesic_voronoi(self.grid, self._positions, method=self.method,
-                                                   density=self.density, order=self.order,
-                                                   first_waypoints=self.centroid == "geodesic")
+            self._partition = self._compute_partition(self._weights)
         return self._partition
 
+    def _compute_partition(self, weights) -> Partition:
+        plain = weights is None or all_equal(weights)
+        if plain and self._incremental is not None:
+            part = self._incremental.update(self._positions)
+            if self._moving is not None:
+                part = dataclasses.replace(part, density=self.density)
+            return part
+        return geodesic_voronoi(self.grid, self._positions, method=self.method, density=self.density,
+                                order=self.order, weights=None if plain else weights, kind=self.kind,
+                                first_waypoints=self.centroid == "geodesic" or self.feedforward is not None)
+
     def goals(self, partition: Partition | None = None) -> np.ndarray:
-        """(N, 2) goals at the current positions: centroids kept in each robot's own cell."""
+        """(N, 2) goals at the current positions: centroids kept in each robot's own cell
+        (ahead of them with the feed-forward)."""
         if partition is not None:
             check_partition(partition)
             if partition.grid is not self.grid or partition.n_sites != len(self._positions):
@@ -192,29 +277,61 @@ class Coverage:
             raw = part.centroids
         else:
             raw = self._positions + gradient_step(part)
+        if self.feedforward is not None:
+            raw = feedforward_goals(part, self._positions, raw, self.density_at(self.time + self.dt), self.dt,
+                                    coupled=self.feedforward == "tvd-d1")
         return project_to_cells(part, raw, self._positions)
 
     def step(self) -> Step:
-        """Partition, goals, one move. Returns what happened."""
+        """Partition, goals, one move (and the weights' update). Returns what happened."""
         part = self.partition
         goals = self.goals(part)
-        new, moved, paths = move(part, self._positions, goals, self._budget(), self._state)
-        result = Step(index=self.index, positions=readonly(self._positions.copy()), goals=readonly(goals),
-                      new_positions=readonly(new.copy()), moved=readonly(moved), paths=paths,
-                      partition=part, cost=part.cost)
-        if not np.array_equal(new, self._positions):
-            self._partition = None      # unmoved, the team keeps its partition
+        free = None
+        if part.weights is not None:
+            if self._free_paths is None:
+                self._free_paths = FreePaths(self.grid)
+            free = self._free_paths
+        new, moved, paths = move(part, self._positions, goals, self._budget(), self._state, free)
+        before_positions = self._positions
+        changed = not np.array_equal(new, self._positions)
+        extras, adapting = {}, False
+        if self._weights is not None:
+            extras = {"weights": self._weights, "shares": readonly(part.mass / part.mass.sum())}
+        before = self.density if self._moving is not None else None
         self._positions = new
         self.index += 1
-        return result
+        if before is not None and not np.array_equal(before, self.density):
+            changed = True
+        if changed:
+            self._partition = None      # unchanged, the team keeps its partition
+        if self.balancer is not None:
+            adapting = not self.balancer.balanced(part)
+            trials = self.balancer.partitions
+            self._partition = self.balancer.solve(self.partition, self._compute_partition)
+            extras["balance_partitions"] = self.balancer.partitions - trials
+            self._weights = readonly(self.balancer.weights.copy())
+        if self._weights is not None:
+            extras["next_weights"] = self._weights      # where a resumed run starts from
+        return Step(index=self.index - 1, positions=readonly(before_positions.copy()), goals=readonly(goals),
+                    new_positions=readonly(new.copy()), moved=readonly(moved), paths=paths,
+                    partition=part, cost=part.cost, extras=extras, adapting=adapting,
+                    state_key=self._state_key())
 
-    def _budget(self) -> float | None:
+    def _state_key(self) -> bytes | None:
+        """What besides positions decides the next step: weights, the density's field."""
+        if self._weights is None and self._moving is None:
+            return None
+        return ((b"" if self._weights is None else self._weights.tobytes()) +
+                (b"" if self._moving is None else field_key(self.density)))
+
+    def _budget(self):
         return None if self.max_speed is None else self.max_speed * self.dt
 
     def record(self) -> RunRecord:
         """A new record of a run from the current positions, with this team's stop rule
         (``tol``, ``patience``): give it to :meth:`iter_steps`."""
-        return RunRecord(self._positions, tol=self.tol, patience=self.patience)
+        rule = StopRule(self.tol, self.patience, self._positions, start_state=self._state_key())
+        return RunRecord(self._positions, tol=self.tol, patience=self.patience, rule=rule)
 
     def iter_steps(self, iterations: int, record: RunRecord | None = None) -> Iterator[Step]:
         """Step until the robots settle or cycle (see :class:`StopRule`) or ``record``
@@ -239,21 +356,35 @@ class Coverage:
         record = self.last_record
         return CoverageRun.from_record(record, self.grid, self.dt, sensing=self.sensing is not None,
                                        settings=self.settings(),
-                                       timings={**record.timings(), "total_s": time.perf_counter() - t_start})
+                                       timings={**record.timings(), "total_s": time.perf_counter() - t_start},
+                                       final_weights=self._weights, balancer=self.balancer)
 
     def settings(self) -> dict:
-        return {"method": self.method, "centroid": self.centroid, "max_speed": self.max_speed,
-                "dt": self.dt, "tol": self.tol, "patience": self.patience, "order": self.order,
-                "robots": len(self._positions),
-                "sensing": None if self.sensing is None else {
-                    "radius": self.sensing.radius, "falloff": self.sensing.falloff,
-                    "scale": self.sensing.scale}}
+        out = {"method": self.method, "centroid": self.centroid,
+               "max_speed": self.max_speed.tolist() if isinstance(self.max_speed, np.ndarray) else self.max_speed,
+               "dt": self.dt, "tol": self.tol, "patience": self.patience, "order": self.order,
+               "robots": len(self._positions),
+               "sensing": None if self.sensing is None else {
+                   "radius": self.sensing.radius, "falloff": self.sensing.falloff,
+                   "scale": self.sensing.scale}}
+        if self._weights is not None:
+            out["kind"] = self.kind
+        if self.balancer is not None:
+            out.update(capacity=self.balancer.capacity.tolist(), balance_tol=self.balancer.tol,
+                       balance_iterations=self.balancer.iterations)
+        if self._moving is not None:
+            out.update(moving_density=type(self._moving).__name__, start_time=self.start_time,
+                       feedforward=self.feedforward)
+        return out
 
 
 def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = "dijkstra",
           centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
           tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
-          robots: int | None = None, seed=0, order: int = 2, incremental: bool = True) -> CoverageRun:
+          robots: int | None = None, seed=0, order: int = 2, incremental: bool = True, weights=None,
+          kind: str = "power", capacity=None, balance_tol: float = DEFAULT_TOL,
+          balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
+          start_time: float = 0.0) -> CoverageRun:
     """Run Lloyd's algorithm with robot motion from ``start`` until the team settles.
 
     Parameters
@@ -263,8 +394,10 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
         Start positions in world metres, or a start mode (``"random"``, ``"corner"``,
         ``"farthest"``, ``"kmeans++"``; see :func:`start_positions`) with ``robots`` and
         ``seed``.
-    density : array_like or callable, optional
-        Information density phi (uniform by default).
+    density : array_like, callable or MovingDensity, optional
+        Information density phi (uniform by default): a field, ``f(x, y)``, or one that
+        moves (``f(x, y, t)``, or a :class:`gridcov.moving.MovingDensity`: frames with
+        times, Gaussians moving along paths), taken at each step's time.
     iterations : int
         The most steps to take.
     method : {"dijkstra", "fmm", "anyangle"}
@@ -275,9 +408,10 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
         cell when it lies elsewhere. ``"geodesic"``: a step along the density- and
         distance-weighted sum of the first-step directions of the shortest paths to the
         robot's cells (the gradient of the geodesic cost), projected the same way.
-    max_speed : float, optional
-        Metres per second; each step a robot moves at most ``max_speed * dt`` along the
-        shortest free path to its goal. None jumps to the goal (discrete Lloyd).
+    max_speed : float or (N,) array_like, optional
+        Metres per second, one for all or one per robot; each step a robot moves at most
+        ``max_speed * dt`` along the shortest free path to its goal. None jumps to the
+        goal (discrete Lloyd).
     dt : float
         Seconds per step.
     tol, patience : float, int
@@ -289,15 +423,27 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     incremental : bool
         Update Dijkstra partitions from the previous step instead of from scratch (the
         result is identical; see :mod:`gridcov.incremental`).
+    weights, kind : (N,) array_like, {"power", "multiplicative"}
+        Weighted cells (see :func:`gridcov.geodesic_voronoi`), same centroid law.
+    capacity, balance_tol, balance_iterations : (N,) array_like or "speed", float, int
+        Weights adapted every step so that mass shares follow capacities (or top
+        speeds), see :mod:`gridcov.balance`; not settled before they are balanced.
+    feedforward, start_time : {"tvd-d1", "dcdt"}, float
+        A moving density: anticipate the centroids (see :mod:`gridcov.tracking`); the
+        time of step 0.
 
     Returns
     -------
     CoverageRun
     """
-    start = resolve_start(grid, start, robots, seed=seed, density=density)
+    moving = as_moving(density)
+    seeding = moving.at(grid, start_time) if moving is not None and isinstance(start, str) else density
+    start = resolve_start(grid, start, robots, seed=seed, density=seeding)
     team = Coverage(grid, start, density=density, method=method, centroid=centroid,
                     max_speed=max_speed, dt=dt, tol=tol, patience=patience, sensing=sensing,
-                    order=order, incremental=incremental)
+                    order=order, incremental=incremental, weights=weights, kind=kind, capacity=capacity,
+                    balance_tol=balance_tol, balance_iterations=balance_iterations, feedforward=feedforward,
+                    start_time=start_time)
     return team.run(iterations)
 
 

@@ -12,11 +12,9 @@ or between two diagonal obstacles; a robot that reaches its goal ends exactly on
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ._kernels import motion, reduce
+from ._kernels import common, dijkstra, motion, reduce, weighted
 from ._parallel import map_chunks
 from ._validate import readonly
 from .grid import GridMap
@@ -84,23 +82,45 @@ def project_goals(grid: GridMap, labels_flat: np.ndarray, pw: int, row0: int, co
     return goals
 
 
-def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: float | None,
-         state: np.ndarray):
+class FreePaths:
+    """Scratch for shortest paths over the whole map, for robots whose path to their goal
+    may cross other robots' cells (weighted cells need be neither connected nor star-
+    shaped): one per map, reused every step."""
+
+    def __init__(self, grid: GridMap):
+        self.grid = grid
+        n = (grid.shape[0] + 2) * (grid.shape[1] + 2)
+        free = common.padded_state(grid.free)
+        self.dist = np.where(free > 0, weighted.UNREACHED, np.int64(-1))
+        self.seen = np.zeros(n, dtype=np.uint8)
+        self.parent = np.empty(n, dtype=np.int64)
+        self.touched = np.empty(n, dtype=np.int64)
+        self.path = np.empty(grid.free_count + 2, dtype=np.int64)
+        self.shift = dijkstra.fixed_point_shift(grid.free_count)
+
+
+def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m, state: np.ndarray,
+         free_paths: FreePaths | None = None):
     """Move each robot toward its goal: jump (``budget_m`` None) or walk at most
-    ``budget_m`` along the shortest free path. Returns (new positions, metres moved,
-    polylines travelled). A robot that reaches its goal ends exactly on it.
+    ``budget_m`` (metres, one for all or one per robot) along the shortest free path.
+    Returns (new positions, metres moved, polylines travelled). A robot that reaches its
+    goal ends exactly on it.
 
     On an any-angle partition the path is the exact one, bending at the obstacle corners
     of the goal cell's path (see :class:`gridcov.anyangle.TautPaths`); otherwise it is
-    the grid path down the distances, pulled taut."""
+    the grid path down the distances, pulled taut. Weighted cells need ``free_paths``:
+    their robots' paths may leave their own cells."""
     if part.pivots is not None and budget_m is not None:
         return _walk_exact(part, positions, goals, budget_m, state)
-    longest = int(part.moments[:, reduce.COUNT].max(initial=0)) + 2
+    if free_paths is not None:
+        longest = part.grid.free_count + 2
+    else:
+        longest = int(part.moments[:, reduce.COUNT].max(initial=0)) + 2
     return walk(part.grid, part.flat_labels, part.flat_distance, part.padded_width, 0, 0,
-                np.arange(part.n_sites), longest, positions, goals, budget_m, state)
+                np.arange(part.n_sites), longest, positions, goals, budget_m, state, free_paths)
 
 
-def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m: float, state: np.ndarray):
+def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m, state: np.ndarray):
     grid = part.grid
     res = grid.resolution
     pw = grid.shape[1] + 2
@@ -108,6 +128,7 @@ def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budge
     new = positions.copy()
     moved = np.zeros(n)
     paths = []
+    budgets = np.broadcast_to(np.asarray(budget_m, np.float64), (n,))
     for i in range(n):
         if np.array_equal(goals[i], positions[i]):
             paths.append(readonly(positions[i:i + 1].copy()))
@@ -115,7 +136,7 @@ def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budge
         route = part.pivots.path_rc(positions[i], goals[i])
         total = float(np.hypot(*np.diff(route, axis=0).T).sum())
         walked = np.empty((len(route) + 2, 2))
-        m, length = motion.advance(state, pw, route, len(route), min(budget_m / res, total + 1.0), walked)
+        m, length = motion.advance(state, pw, route, len(route), min(budgets[i] / res, total + 1.0), walked)
         xy = grid.grid_to_world(walked[:m])
         xy[0] = positions[i]
         if length >= total - 1e-12:
@@ -127,12 +148,13 @@ def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budge
 
 
 def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, robot_labels,
-         longest: int, positions: np.ndarray, goals: np.ndarray, budget_m: float | None,
-         state: np.ndarray):
+         longest: int, positions: np.ndarray, goals: np.ndarray, budget_m, state: np.ndarray,
+         free_paths: FreePaths | None = None):
     """move() on flat padded labels and metre distances of width ``lpw`` (a window at
     (row0, col0) or the whole map) for robots whose cells carry ``robot_labels`` there;
     ``longest`` bounds the cells of a path (the largest cell's count + 2); ``state`` is
-    the whole map's padded state."""
+    the whole map's padded state; ``free_paths`` (whole map only): find each path over
+    the whole map instead of down the robot's own cell."""
     pw = grid.shape[1] + 2
     res = grid.resolution
     n = len(positions)
@@ -151,13 +173,20 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     # No path is longer than sqrt(2) cells per cell of the robot's own cell plus a cell at
     # each end, so a larger budget moves no robot farther; capped, it cannot size an
     # absurd buffer (max_speed * dt may be huge, even inf).
-    budget = min(budget_m / res, 2.0 * longest + 4.0)
-    walked = np.empty((n * (int(math.ceil(budget)) + 4), 2))
+    budgets = np.minimum(np.broadcast_to(np.asarray(budget_m, np.float64) / res, (n,)), 2.0 * longest + 4.0)
+    walked = np.empty((int(np.ceil(budgets).sum()) + 4 * n, 2))
     offsets = np.empty(n + 1, dtype=np.int64)
     moved = np.empty(n)
     start_rc, goal_rc = grid.world_to_grid(positions), grid.world_to_grid(goals)
-    used = motion.walk_all(labels_flat, dist_flat, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_flat,
-                           budget, longest, walked, offsets, moved, res)
+    if free_paths is None:
+        used = motion.walk_all(labels_flat, dist_flat, lpw, row0, col0, state, pw, start_rc, goal_rc,
+                               goal_flat, budgets, longest, walked, offsets, moved, res)
+    else:
+        start_cells = grid.world_to_cell(positions)
+        start_flat = (start_cells[:, 0] + 1) * pw + start_cells[:, 1] + 1
+        f = free_paths
+        used = weighted.walk_free_all(f.dist, f.seen, f.parent, f.touched, pw, f.shift, state, start_flat,
+                                      goal_flat, start_rc, goal_rc, budgets, f.path, walked, offsets, moved)
     walked = walked[:used]
     xy = grid.grid_to_world(walked)
     paths = tuple(readonly(xy[offsets[i]:offsets[i + 1]]) for i in range(n))
@@ -169,4 +198,4 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     return new, moved * res, paths
 
 
-__all__ = ["gradient_step", "geodesic_gradient", "project_to_cells", "project_goals", "move", "walk"]
+__all__ = ["gradient_step", "geodesic_gradient", "project_to_cells", "project_goals", "move", "walk", "FreePaths"]

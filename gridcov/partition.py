@@ -29,8 +29,9 @@ from .choices import METHODS
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
+from .moments import aligned_row_chunks, cell_moments, centroids_from_moments
 from .sites import nearest_free_cell, prepare_sites
-from .weighted import KINDS, all_equal, check_weights, weighted_dijkstra, weighted_fmm
+from .weighted import KINDS, all_equal, check_weights, weighted_cells
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,11 +55,9 @@ class Partition:
         The density the masses were taken with (uniform, 1 per m^2, when none was given).
     snapped : (N,) ndarray of bool
         Which sites ``snap=True`` moved to free space.
-    weights : (N,) ndarray of float or None
-        The sites' weights of weighted cells (None for plain cells, and for equal
-        weights, whose cells are the plain ones); ``kind`` says which.
-    kind : str or None
-        ``"power"`` or ``"multiplicative"`` for weighted cells, else None.
+    weights, kind : (N,) ndarray of float and str, or None
+        The weights and kind (``"power"``, ``"multiplicative"``) of weighted cells; None
+        for plain cells, and for equal weights (whose cells are the plain ones).
 
     Derived on first use: ``area``, ``mass``, ``centroids``, ``neighbors``, ``cost``,
     ``unreachable_cells``, ``unreachable_fraction``, ``unreachable_components``,
@@ -230,58 +229,6 @@ class Partition:
         return partition_png(self)
 
 
-def aligned_row_chunks(row0: int, n_rows: int) -> list[tuple[int, int]]:
-    """Row ranges [start, stop) of a window of ``n_rows`` rows starting at the map's row
-    ``row0``, cut where the whole map's reduction chunks are cut (window rows)."""
-    step = max(1, int(config.REDUCTION_CHUNK_ROWS))
-    cuts = range((row0 // step + 1) * step, row0 + n_rows, step)
-    edges = [row0, *cuts, row0 + n_rows]
-    return [(a - row0, b - row0) for a, b in zip(edges[:-1], edges[1:]) if b > a]
-
-
-def cell_moments(labels_flat: np.ndarray, dist_flat: np.ndarray, density: np.ndarray, n_labels: int,
-                 row0: int = 0, col0: int = 0, *, threads: bool = True):
-    """Per label: the reduce.N_MOMENTS sums and the bounding box (map rows and columns)
-    over a partition's flat padded arrays, of the whole map or of a window whose cell
-    (0, 0) is the map's (row0, col0); ``density`` is the window's (H, W) field.
-
-    Sums are taken per chunk of the whole map's rows (config.REDUCTION_CHUNK_ROWS), in
-    raster order, and chunks are added in order: a label whose cells all lie in the
-    window gets bit-equal sums from the window and from the whole map. ``threads``:
-    spread the chunks over the worker threads (results do not depend on it)."""
-    h, w = density.shape
-    pw = w + 2
-
-    def chunk(start, stop):
-        sums = np.zeros((n_labels, reduce.N_MOMENTS))
-        bbox = np.empty((n_labels, 4), dtype=np.int64)
-        bbox[:, 0::2] = np.iinfo(np.int64).max
-        bbox[:, 1::2] = -1
-        reduce.accumulate_moments(labels_flat, dist_flat, density, pw, start, stop, row0, col0, sums, bbox)
-        return sums, bbox
-
-    chunks = aligned_row_chunks(row0, h)
-    parts = map_chunks(chunk, chunks) if threads else [chunk(a, b) for a, b in chunks]
-    sums = np.zeros((n_labels, reduce.N_MOMENTS))
-    bbox = parts[0][1].copy()
-    for part_sums, part_bbox in parts:  # fixed chunk order: identical on any core count
-        sums += part_sums
-        bbox[:, 0::2] = np.minimum(bbox[:, 0::2], part_bbox[:, 0::2])
-        bbox[:, 1::2] = np.maximum(bbox[:, 1::2], part_bbox[:, 1::2])
-    return sums, bbox
-
-
-def centroids_from_moments(grid: GridMap, sums: np.ndarray) -> np.ndarray:
-    """(N, 2) world mass centroids from cell_moments sums; NaN where the mass is 0."""
-    mass = sums[:, reduce.MASS]
-    out = np.full((len(sums), 2), np.nan)
-    has = mass > 0
-    row = sums[has, reduce.MASS_ROW] / mass[has]
-    col = sums[has, reduce.MASS_COL] / mass[has]
-    out[has] = grid.grid_to_world(np.column_stack([row, col]))
-    return out
-
-
 def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=None,
                      snap: bool = False, order: int = 2, first_waypoints: bool = False,
                      weights=None, kind: str = "power") -> Partition:
@@ -309,13 +256,12 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
         Also find, for each cell, the first point after the site on its shortest path
         (the cell itself where the site sees it, else a cell or with "anyangle" a corner past
         which it turns): the direction to it is the path's first step (the geodesic law's).
-    weights : (N,) array_like, optional
-        Weighted cells: with ``kind="power"`` a cell goes to the site minimising
-        d^2 - w_i (w in m^2, any finite numbers), with ``kind="multiplicative"`` to the
-        one minimising d / w_i (w > 0). Ties go to the lowest index. Equal weights give
-        the plain partition, bit for bit. ``distance`` is then each cell's distance to
-        the site that owns it. See :mod:`gridcov.weighted` for the method and its cost.
-    kind : {"power", "multiplicative"}
+    weights, kind : (N,) array_like, {"power", "multiplicative"}
+        Weighted cells: a cell goes to the site minimising d^2 - w_i (power, w in m^2)
+        or d / w_i (multiplicative, w > 0), ties to the lowest index; ``distance`` is to
+        the owner. Equal weights give the plain partition bit for bit; on fast
+        marching and "anyangle" each site runs alone. See
+        :mod:`gridcov.weighted` for the method and its cost.
 
     Returns
     -------
@@ -333,10 +279,10 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     w = None if weights is None else check_weights(weights, len(pts), kind)
     if w is not None and all_equal(w):
         w = None    # the plain argmin, decided by the plain engine: bit for bit
-    if w is not None and method == "dijkstra":
-        (labels, dist, waypoints), pivots = weighted_dijkstra(grid, pts, cells, w, kind, first_waypoints), None
-    elif w is not None:
-        (labels, dist, waypoints), pivots = weighted_fmm(grid, pts, w, kind, order, first_waypoints), None
+    if w is not None:
+        (labels, dist, waypoints), pivots = weighted_cells(
+            grid, pts, cells, w, kind, method, first_waypoints, dijkstra_state,
+            lambda points: _lone_field(grid, points, method, order, first_waypoints)), None
     elif method == "anyangle":                # with the pivots that give the exact paths
         labels, dist, waypoints, pivots = anyangle.run(grid, pts, first_waypoints)
     elif method == "dijkstra":
@@ -346,6 +292,14 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     return Partition.from_flat(grid, readonly(pts), readonly(cells), method, phi, readonly(snapped), readonly(labels),
                                readonly(dist), None if waypoints is None else readonly(waypoints), pivots,
                                weights=None if w is None else readonly(w), kind=None if w is None else kind)
+
+
+def _lone_field(grid: GridMap, points: np.ndarray, method: str, order: int, want_waypoints: bool):
+    """One site's flat (labels, distances, waypoints or None) by fast marching or the
+    any-angle engine, for weighted cells (gridcov.weighted)."""
+    if method == "anyangle":
+        return anyangle.run(grid, points, want_waypoints)[:3]
+    return _run_fmm(grid, points, order, want_waypoints)
 
 
 def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool):

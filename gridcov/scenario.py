@@ -15,151 +15,31 @@ Errors name the file, the section and the key, what was expected and what was gi
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .choices import CENTROID_LAWS, FALLOFFS, METHODS, OBJECTIVES, START_MODES
-from .errors import InputError, describe
+from .choices import CELL_KINDS, CENTROID_LAWS, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, PATH_MODES
+from .errors import describe
+from .scenario_checks import (UNLIMITED, Expected, Nested, ScenarioError, boolean, covariance, increasing_times,
+                              integer, max_speed, number, one_of, path, paths_list, points, polylines,
+                              positive_numbers, resize_mode, snapshot_times, speeds, start, text, weights_list)
+from .scenario_team import TeamSpec, check_team, team_arrays, team_table
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-DENSITY_KINDS = ("uniform", "gaussian", "image")
+DENSITY_KINDS = ("uniform", "gaussian", "image", "moving_gaussian", "frames")
 # the [density] keys each kind uses besides ``kind``
 DENSITY_KEYS = {"uniform": (), "gaussian": ("means", "sigma", "cov", "weights", "baseline"),
-                "image": ("image", "invert", "resize")}
-UNLIMITED = "unlimited"
-
-
-class ScenarioError(InputError):
-    """A scenario file or value is malformed: unknown key, wrong type, bad value."""
-
-
-class _Expected(Exception):
-    """Raised by a value check with what was expected; the loader adds where and what was given."""
-
-
-# -- value checks: each returns the normalised value or raises _Expected ---------------------
-def _is_number(v) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def number(minimum: float = 0.0, *, allow_equal: bool = False) -> Callable:
-    bound = f">= {minimum:g}" if allow_equal else f"> {minimum:g}"
-
-    def check(v):
-        if not _is_number(v) or not (v >= minimum if allow_equal else v > minimum):
-            raise _Expected(f"a number {bound}")
-        return float(v)
-    return check
-
-
-def integer(minimum: int = 0) -> Callable:
-    def check(v):
-        if not isinstance(v, numbers.Integral) or isinstance(v, bool) or v < minimum:
-            raise _Expected(f"an integer >= {minimum}")
-        return int(v)
-    return check
-
-
-def boolean(v):
-    if not isinstance(v, bool):
-        raise _Expected("true or false")
-    return v
-
-
-def resize_mode(v):
-    if not isinstance(v, bool) and v != "aspect":
-        raise _Expected('true, false or "aspect"')
-    return v
-
-
-def one_of(options) -> Callable:
-    listed = ", ".join(f'"{o}"' for o in options)
-
-    def check(v):
-        if not isinstance(v, str) or v not in options:
-            raise _Expected(f"one of {listed}")
-        return v
-    return check
-
-
-def text(v):
-    if not isinstance(v, str):
-        raise _Expected("a string")
-    return v
-
-
-def path(v):
-    if not isinstance(v, (str, Path)) or str(v) == "":
-        raise _Expected("a file path (a string)")
-    return Path(v)
-
-
-def points(v):
-    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) == 0 or not all(
-            hasattr(p, "__len__") and not isinstance(p, str) and len(p) == 2 and all(map(_is_number, p))
-            for p in v):
-        raise _Expected("a list of [x, y] pairs of numbers (metres)")
-    return tuple((float(p[0]), float(p[1])) for p in v)
-
-
-def positive_numbers(v):
-    """One number > 0 or a non-empty list of them."""
-    if _is_number(v) and v > 0:
-        return float(v)
-    if isinstance(v, (list, tuple)) and v and all(_is_number(x) and x > 0 for x in v):
-        return tuple(float(x) for x in v)
-    raise _Expected("a number > 0 or a list of them")
-
-
-def weights_list(v):
-    if isinstance(v, (list, tuple)) and v and all(_is_number(x) and x >= 0 for x in v):
-        return tuple(float(x) for x in v)
-    raise _Expected("a list of numbers >= 0")
-
-
-def covariance(v):
-    def matrix(m):
-        return (isinstance(m, (list, tuple)) and len(m) == 2 and all(
-            isinstance(r, (list, tuple)) and len(r) == 2 and all(map(_is_number, r)) for r in m))
-    if matrix(v):
-        return tuple(tuple(float(x) for x in r) for r in v)
-    if isinstance(v, (list, tuple)) and v and all(map(matrix, v)):
-        return tuple(tuple(tuple(float(x) for x in r) for r in m) for m in v)
-    raise _Expected("a 2 x 2 matrix [[a, b], [b, c]] or a list of them (m^2)")
-
-
-def max_speed(v):
-    if v == UNLIMITED:
-        return None
-    if _is_number(v) and v > 0:
-        return float(v)
-    raise _Expected(f'a number > 0 or "{UNLIMITED}"')
-
-
-def start(v):
-    expected = "one of " + ", ".join(f'"{m}"' for m in START_MODES) + " or a list of [x, y] pairs (metres)"
-    if isinstance(v, str):
-        if v not in START_MODES:
-            raise _Expected(expected)
-        return v
-    try:
-        return points(v)
-    except _Expected:
-        raise _Expected(expected) from None
-
-
-def snapshot_times(v):
-    if isinstance(v, (list, tuple)) and all(_is_number(x) and x >= 0 for x in v):
-        return tuple(sorted(set(float(x) for x in v)))
-    raise _Expected("a list of times >= 0 in seconds")
+                "image": ("image", "invert", "resize"),
+                "moving_gaussian": ("paths", "sigma", "cov", "weights", "baseline", "speed", "mode"),
+                "frames": ("frames", "times", "invert", "resize")}
+#: [robots] cells: plain geodesic cells, or weighted ones (see gridcov.weighted)
+CELLS = ("plain",) + CELL_KINDS
 
 
 # -- the sections ---------------------------------------------------------------------------
@@ -184,6 +64,11 @@ class DensitySpec:
     image: Path | None = None
     invert: bool = False
     resize: bool | str = False       # true: stretch any image; "aspect": resample one of the map's aspect
+    paths: tuple | None = None      # moving_gaussian: one polyline per hotspot
+    speed: float | tuple = 1.0      # moving_gaussian: m/s along each path
+    mode: str = "stop"              # moving_gaussian: at a path's end
+    frames: tuple | None = None     # frames: image or .npy files
+    times: tuple | None = None      # frames: seconds of each
 
 
 @dataclass(frozen=True)
@@ -192,6 +77,10 @@ class RobotsSpec:
     start: str | tuple = "random"
     seed: int = 0
     snap: bool = False
+    team: tuple | None = None          # TeamSpec entries, in robot order
+    cells: str = "plain"               # "power" or "multiplicative": weighted cells
+    balance: bool = False              # adapt the weights so mass shares follow capacities
+    balance_tol: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -203,6 +92,7 @@ class MotionSpec:
     iterations: int = 300
     tol: float = 0.01
     patience: int = 3
+    feedforward: str | None = None     # "tvd-d1": anticipate a moving density
 
 
 @dataclass(frozen=True)
@@ -241,11 +131,15 @@ SCHEMA: dict[str, tuple[type, dict[str, Callable]]] = {
     "density": (DensitySpec, {"kind": one_of(DENSITY_KINDS), "means": points, "sigma": positive_numbers,
                               "cov": covariance, "weights": weights_list,
                               "baseline": number(allow_equal=True), "image": path, "invert": boolean,
-                              "resize": resize_mode}),
-    "robots": (RobotsSpec, {"count": integer(1), "start": start, "seed": integer(0), "snap": boolean}),
+                              "resize": resize_mode, "paths": polylines, "speed": speeds,
+                              "mode": one_of(PATH_MODES), "frames": paths_list, "times": increasing_times}),
+    "robots": (RobotsSpec, {"count": integer(1), "start": start, "seed": integer(0), "snap": boolean,
+                            "team": team_table, "cells": one_of(CELLS), "balance": boolean,
+                            "balance_tol": number()}),
     "motion": (MotionSpec, {"method": one_of(METHODS), "centroid": one_of(CENTROID_LAWS),
                             "max_speed": max_speed, "dt": number(), "iterations": integer(0),
-                            "tol": number(allow_equal=True), "patience": integer(1)}),
+                            "tol": number(allow_equal=True), "patience": integer(1),
+                            "feedforward": one_of(FEEDFORWARDS)}),
     "sensing": (SensingSpec, {"radius": number(), "falloff": one_of(FALLOFFS), "scale": number()}),
     "deploy": (DeploySpec, {"starts": integer(0), "budget_steps": integer(1), "objective": one_of(OBJECTIVES)}),
     "output": (OutputSpec, {"dir": path, "snapshots": snapshot_times, "animation": boolean, "mp4": boolean,
@@ -253,7 +147,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Callable]]] = {
                             "numbers": boolean}),
 }
 TOP_LEVEL = {"name": text, "description": text}
-PATH_KEYS = {("map", "path"), ("density", "image"), ("output", "dir")}
+PATH_KEYS = {("map", "path"), ("density", "image"), ("density", "frames"), ("output", "dir")}
 # keys that change what is computed; the rest only change the pictures
 OUTPUT_SECTION = "output"
 
@@ -307,7 +201,7 @@ class Scenario:
                     continue
                 value = check_key(checks[key], raw, source, name, key)
                 if (name, key) in PATH_KEYS:
-                    value = (base / value).resolve() if not value.is_absolute() else value
+                    value = tuple(map(_under(base), value)) if isinstance(value, tuple) else _under(base)(value)
                 values[key] = value
             sections[name] = values
         if "path" not in sections["map"]:
@@ -315,6 +209,12 @@ class Scenario:
         if "sensing" in sections and "radius" not in sections["sensing"]:
             raise ScenarioError(f"{source}: [sensing] radius: missing; the sensing model needs a radius in metres")
         robots = sections.get("robots", {})
+        if robots.get("team") is not None:
+            total = sum(entry.count for entry in robots["team"])
+            if "count" in robots and robots["count"] != total:
+                raise ScenarioError(f"{source}: [robots] count: {robots['count']} robots but [[robots.team]] "
+                                    f"lists {total}")
+            robots["count"] = total
         if isinstance(robots.get("start"), tuple) and "count" not in robots:
             robots["count"] = len(robots["start"])
         built = {name: SCHEMA[name][0](**values) for name, values in sections.items()}
@@ -348,21 +248,33 @@ class Scenario:
 
     def _check_together(self, source: str) -> None:
         d = self.density
-        if d.kind == "gaussian":
-            if d.means is None:
-                raise ScenarioError(f"{source}: [density] means: missing; kind = \"gaussian\" needs "
-                                    f"the means [[x, y], ...] in metres")
+        if d.kind in ("gaussian", "moving_gaussian"):
+            centres = "means" if d.kind == "gaussian" else "paths"
+            if getattr(d, centres) is None:
+                raise ScenarioError(f"{source}: [density] {centres}: missing; kind = \"{d.kind}\" needs "
+                                    + ("the means [[x, y], ...] in metres" if centres == "means" else
+                                       "the hotspots' paths [[[x, y], ...], ...] in metres"))
             if (d.sigma is None) == (d.cov is None):
                 raise ScenarioError(f"{source}: [density] sigma: give exactly one of sigma (metres) "
-                                    f"or cov (m^2) for kind = \"gaussian\"")
-            k = len(d.means)
+                                    f"or cov (m^2) for kind = \"{d.kind}\"")
+            k = len(getattr(d, centres))
+            if isinstance(d.speed, tuple) and len(d.speed) != k:
+                raise ScenarioError(f"{source}: [density] speed: expected one value per path ({k}), "
+                                    f"got {len(d.speed)}")
             one_cov = d.cov is not None and isinstance(d.cov[0][0], float)
             for key, value in (("sigma", d.sigma), ("weights", d.weights), ("cov", None if one_cov else d.cov)):
                 if isinstance(value, tuple) and len(value) != k:
-                    raise ScenarioError(f"{source}: [density] {key}: expected one value per mean ({k}), "
-                                        f"got {len(value)}")
+                    raise ScenarioError(f"{source}: [density] {key}: expected one value per "
+                                        f"{centres[:-1]} ({k}), got {len(value)}")
         elif d.kind == "image" and d.image is None:
             raise ScenarioError(f"{source}: [density] image: missing; kind = \"image\" needs an image file")
+        elif d.kind == "frames":
+            if d.frames is None or d.times is None:
+                raise ScenarioError(f"{source}: [density] {'frames' if d.frames is None else 'times'}: missing; "
+                                    f"kind = \"frames\" needs frames (image or .npy files) and their times")
+            if len(d.frames) != len(d.times):
+                raise ScenarioError(f"{source}: [density] times: expected one time per frame ({len(d.frames)}), "
+                                    f"got {len(d.times)}")
         allowed = DENSITY_KEYS[d.kind]
         defaults = DensitySpec()
         for f in dataclasses.fields(DensitySpec):
@@ -372,11 +284,16 @@ class Scenario:
         if isinstance(r.start, tuple) and len(r.start) != r.count:
             raise ScenarioError(f"{source}: [robots] count: {r.count} robots but start lists "
                                 f"{len(r.start)} positions")
+        check_team(self, source)
         for t in self.output.snapshots:
             steps = t / self.motion.dt
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
                 raise ScenarioError(f"{source}: [output] snapshots: {t:g} s is not a whole number of "
                                     f"steps of dt = {self.motion.dt:g} s")
+
+    def team_arrays(self) -> dict:
+        """Per robot, from [[robots.team]] and [motion]: see gridcov.scenario_team.team_arrays."""
+        return team_arrays(self)
 
     # -- reading back --------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -393,6 +310,10 @@ class Scenario:
             out[name] = {k: _plain(v) for k, v in dataclasses.asdict(spec).items() if v is not None}
             if name == "density":
                 out[name] = {k: v for k, v in out[name].items() if k == "kind" or k in DENSITY_KEYS[spec.kind]}
+            if name == "robots":     # the keys of robots that differ, only when used
+                defaults = RobotsSpec()
+                out[name] = {k: v for k, v in out[name].items()
+                             if k not in ("cells", "balance", "balance_tol") or v != getattr(defaults, k)}
             if name == "motion" and spec.max_speed is None:
                 out[name]["max_speed"] = UNLIMITED
         return out
@@ -422,8 +343,14 @@ def check_key(check, raw, source, section, key):
     where = f"[{section}] {key}" if section else key
     try:
         return check(raw)
-    except _Expected as exc:
+    except Nested as exc:
+        raise ScenarioError(f"{source}: [{section}] {exc.where}: expected {exc}, got {describe(exc.given)}") from None
+    except Expected as exc:
         raise ScenarioError(f"{source}: {where}: expected {exc}, got {describe(raw)}") from None
+
+
+def _under(base: Path):
+    return lambda value: (base / value).resolve() if not value.is_absolute() else value
 
 
 def load_scenario(path) -> Scenario:
@@ -450,9 +377,9 @@ def check_value(section: str, key: str, raw):
     with what was expected."""
     try:
         return SCHEMA[section][1][key](raw)
-    except _Expected as exc:
+    except Expected as exc:
         raise ValueError(f"expected {exc}, got {describe(raw)}") from None
 
 
-__all__ = ["Scenario", "MapSpec", "DensitySpec", "RobotsSpec", "MotionSpec", "SensingSpec", "OutputSpec",
+__all__ = ["Scenario", "MapSpec", "DensitySpec", "RobotsSpec", "TeamSpec", "MotionSpec", "SensingSpec", "OutputSpec",
            "ScenarioError", "load_scenario", "check_value", "SCHEMA", "DENSITY_KINDS", "UNLIMITED"]

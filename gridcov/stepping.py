@@ -64,6 +64,10 @@ class Step:
         The team's time for the step (partition, goals, move).
     extras : dict
         The team's own per-step numbers, by name.
+    adapting : bool
+        The team still adapts more than its positions (weights): not settled while True.
+    state_key : bytes or None
+        What else the next step depends on (weights, a moving density): part of a cycle.
     """
 
     index: int
@@ -78,6 +82,8 @@ class Step:
     covered_fraction: float = math.nan
     seconds: float = math.nan
     extras: dict = field(default_factory=dict)
+    adapting: bool = False
+    state_key: bytes | None = None
 
     def __repr__(self) -> str:
         return (f"Step({self.index}: {len(self.positions)} robots, H = {self.cost:.4g}, "
@@ -99,7 +105,8 @@ class StopRule:
     :meth:`update`; it returns True when the run should stop.
     """
 
-    def __init__(self, tol: float, patience: int, start, *, min_period: int = 2, hold: int = 0, key=None):
+    def __init__(self, tol: float, patience: int, start, *, min_period: int = 2, hold: int = 0, key=None,
+                 start_state: bytes | None = None):
         self.tol = tol
         self.patience = patience
         self.min_period = min_period
@@ -108,17 +115,23 @@ class StopRule:
         self.steps = 0
         self.still = 0
         self.cycle: tuple | None = None     # (step it returned to, period)
-        self._seen = {self._key(start): 0}
+        self.start_state = start_state
+        self._seen = {self._state(start, start_state): 0}
 
-    def update(self, max_moved: float, positions) -> bool:
+    def _state(self, positions, state: bytes | None):
+        key = self._key(positions)
+        return key if state is None else (key, state)
+
+    def update(self, max_moved: float, positions, state: bytes | None = None) -> bool:
         """Record a step after which no robot moved more than ``max_moved`` and the
-        robots stand at ``positions``; True when the run should stop here."""
+        robots stand at ``positions``, with ``state`` the rest of what the next step
+        depends on (see :attr:`Step.state_key`); True when the run should stop here."""
         self.steps += 1
         held = self.steps <= self.hold
         self.still = self.still + 1 if max_moved <= self.tol and not held else 0
         if self.settled:
             return True
-        key = self._key(positions)
+        key = self._state(positions, state)
         earlier = self._seen.get(key)
         if earlier is not None and self.steps - earlier >= self.min_period:
             if held:
@@ -185,6 +198,8 @@ class RunRecord:
         self._detection: list[float] = []
         self._covered: list[float] = []
         self._extras: dict[str, list] = {}
+        self._adapting: list[bool] = []
+        self._state_keys: list[bytes | None] = []
         self.final: tuple | None = None           # (cost, detection, covered fraction), once finished
         self.final_partition: Partition | None = None
         self.keep_best_partition = keep_best_partition
@@ -219,10 +234,13 @@ class RunRecord:
             self._covered.append(float(step.covered_fraction))
         for name, value in step.extras.items():
             self._extras.setdefault(name, []).append(value)
+        self._adapting.append(bool(step.adapting))
+        self._state_keys.append(step.state_key)
         self._note_best(step.cost, step.partition)
         # the positions last: a record is whole up to the last step whose positions are in
         self._positions.append(np.array(step.new_positions, dtype=np.float64))
-        return self.rule.update(moved.max(initial=0.0), step.new_positions)
+        max_moved = math.inf if step.adapting else moved.max(initial=0.0)
+        return self.rule.update(max_moved, step.new_positions, step.state_key)
 
     def finish(self, partition: Partition, detection: float = math.nan, covered: float = math.nan) -> None:
         """Record the final state: its partition and, unless already recorded (a record
@@ -241,7 +259,7 @@ class RunRecord:
         """Drop a step half recorded by an interruption (its positions never came in)."""
         t = self.steps
         for series in (self._costs, self._moved, self._seconds, self._goals, self._paths, self._detection,
-                       self._covered, *self._extras.values()):
+                       self._covered, self._adapting, self._state_keys, *self._extras.values()):
             del series[t:]
 
     # -- arrays ----------------------------------------------------------------------------
@@ -292,6 +310,20 @@ class RunRecord:
     def extra(self, name: str) -> list:
         """The team's per-step values of ``name``, in step order."""
         return self._extras.get(name, [])
+
+    @property
+    def extra_names(self) -> list:
+        return list(self._extras)
+
+    @property
+    def adapting(self) -> list:
+        """Per step, whether the team was still adapting (see :attr:`Step.adapting`)."""
+        return list(self._adapting)
+
+    @property
+    def state_keys(self) -> list:
+        """Per step, the team's :attr:`Step.state_key` (None for a team of positions only)."""
+        return list(self._state_keys)
 
     # -- what a run reports ----------------------------------------------------------------
     @property

@@ -6,7 +6,9 @@ Dijkstra the cells are grown one site at a time with a proven pruning rule (see
 :mod:`gridcov._kernels.weighted`); on fast marching every site is marched alone over
 its whole component and the keys are compared cell by cell, because a marched travel
 time is not the length of a path, so the rule's proof does not carry over: its cost is
-one march per site, on both cores.
+one march per site, on both cores. The any-angle engine's distances are exact path
+lengths, so the rule would hold there too, but it has no pruned kernel yet: its sites
+run alone as well.
 
 The partition's ``distance`` is each cell's distance to the site that owns it, and
 ``labels`` its owner; everything derived (areas, masses, centroids, cost) is taken
@@ -20,24 +22,32 @@ import numpy as np
 from ._kernels import common, dijkstra
 from ._kernels import weighted as kernel
 from ._parallel import map_tasks, worker_count
+from .choices import CELL_KINDS
 from .errors import InputError, describe
 
 #: Weighted cell kinds: ``"power"`` gives q to the site minimising d^2 - w_i (weights in
 #: m^2, any finite number), ``"multiplicative"`` to the one minimising d / w_i (weights > 0).
-KINDS = ("power", "multiplicative")
+KINDS = CELL_KINDS
 _KIND_CODES = {"power": kernel.POWER, "multiplicative": kernel.MULTIPLICATIVE}
+
+
+def real_numbers(values) -> np.ndarray | None:
+    """A new float64 array of real numbers (not text, complex or objects), or None."""
+    if isinstance(values, (str, bytes)):
+        return None
+    try:
+        raw = np.asarray(values)
+        if raw.dtype.kind not in "biuf":
+            return None
+        return raw.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return None
 
 
 def check_weights(weights, n_sites: int, kind: str, name: str = "weights") -> np.ndarray:
     """The weights as a new (N,) float64 array, or a one-line InputError naming ``name``."""
-    try:
-        raw = np.asarray(weights)
-        if raw.dtype.kind not in "biuf":
-            raise TypeError
-        w = raw.astype(np.float64).reshape(-1) if raw.ndim <= 1 else None
-    except (TypeError, ValueError, OverflowError):
-        w = None
-    if w is None or raw.ndim != 1 or len(w) != n_sites:
+    w = real_numbers(weights)
+    if w is None or w.shape != (n_sites,):
         raise InputError(f"{name}: expected {n_sites} numbers (one per site), got {describe(weights)}")
     bad = np.flatnonzero(~np.isfinite(w))
     if len(bad):
@@ -55,11 +65,20 @@ def all_equal(weights: np.ndarray) -> bool:
     return bool(len(weights) == 0 or (weights == weights[0]).all())
 
 
-def weighted_dijkstra(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndarray, kind: str,
-                      want_waypoints: bool):
-    """Flat padded (labels, metres, waypoints or None) of the weighted Dijkstra cells."""
-    from .partition import dijkstra_state
+def weighted_cells(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndarray, kind: str, method: str,
+                   want_waypoints: bool, dijkstra_state, lone_field):
+    """Flat padded (labels, distances, waypoints or None) of weighted cells: Dijkstra's
+    pruned fronts from gridcov.partition's ``dijkstra_state``; for the other engines
+    ``lone_field(points)``, one site's (labels, distances, waypoints) by that engine."""
+    if method == "dijkstra":
+        return weighted_dijkstra(grid, pts, cells, weights, kind, want_waypoints, dijkstra_state)
+    return weighted_lone(grid, pts, weights, kind, want_waypoints, lone_field)
 
+
+def weighted_dijkstra(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndarray, kind: str,
+                      want_waypoints: bool, dijkstra_state):
+    """Flat padded (labels, metres, waypoints or None) of the weighted Dijkstra cells;
+    ``dijkstra_state`` makes the plain partition's fixed-point state."""
     h, w = grid.shape
     pw = w + 2
     dist0, label0, _, shift = dijkstra_state(grid, pts, cells, False)
@@ -72,12 +91,8 @@ def weighted_dijkstra(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndar
     n = dist0.size
     groups = [order[g::2] for g in range(2)] if worker_count() >= 2 and len(order) >= 4 else [order]
     free = common.padded_state(grid.free)
-    plain_key = np.full(n, np.inf)
-    has = label0 >= 0
-    d0 = dist0[has].astype(np.float64) * scale
-    w0 = weights[label0[has]]
-    plain_key[has] = d0 * d0 - w0 if code == kernel.POWER else d0 / w0
-    reach = _reach(plain_key[has].max(initial=-np.inf), weights, code, scale)
+    plain_key = np.empty(n)
+    reach = _reach(kernel.plain_keys(label0, dist0, weights, scale, code, plain_key), weights, code, scale)
 
     def run(group):
         inc_label = label0.copy()
@@ -122,11 +137,10 @@ def _reach(largest_key: float, weights: np.ndarray, code: int, scale: float) -> 
     return np.where(np.isfinite(fixed) & (fixed < 2.0 ** 62), fixed, 2.0 ** 62).astype(np.int64)
 
 
-def weighted_fmm(grid, pts: np.ndarray, weights: np.ndarray, kind: str, order: int, want_waypoints: bool):
-    """Flat padded (labels, travel times, waypoints or None) of the weighted fast-marching
-    cells: each site marched alone, then the argmin of the keys, ties to the lowest index."""
-    from .partition import _run_fmm
-
+def weighted_lone(grid, pts: np.ndarray, weights: np.ndarray, kind: str, want_waypoints: bool, lone_field):
+    """Flat padded (labels, distances, waypoints or None) of weighted cells on an engine
+    without a pruning proof: each site run alone (``lone_field(points)``), then the argmin
+    of the keys, ties to the lowest index."""
     n = (grid.shape[0] + 2) * (grid.shape[1] + 2)
     code = _KIND_CODES[kind]
     labels = np.full(n, -1, dtype=np.int32)
@@ -136,7 +150,7 @@ def weighted_fmm(grid, pts: np.ndarray, weights: np.ndarray, kind: str, order: i
     none = np.zeros((2, 1))
     batch = max(1, worker_count())
     for start in range(0, len(pts), batch):
-        fields = map_tasks(lambda i: _run_fmm(grid, pts[i:i + 1], order, want_waypoints),
+        fields = map_tasks(lambda i: lone_field(pts[i:i + 1]),
                            range(start, min(start + batch, len(pts))))
         for offset, (_, travel, first) in enumerate(fields):
             i = start + offset
@@ -145,19 +159,9 @@ def weighted_fmm(grid, pts: np.ndarray, weights: np.ndarray, kind: str, order: i
     return labels, values, (waypoints if want_waypoints else None)
 
 
-def weighted_bytes_per_cell(method: str, first_waypoints: bool) -> int:
-    """Working bytes per cell besides the plain partition's (see gridcov._memory)."""
-    groups = 2 if worker_count() >= 2 else 1
-    if method == "dijkstra":
-        # per group: incumbent label, distance and key, front distance, seen flag, touched list
-        per_group = 4 + 8 + 8 + 8 + 1 + 8 + (32 if first_waypoints else 0)
-        return 8 + groups * per_group
-    # per march in flight (one per core): travel time, labels, state; plus the argmin
-    return groups * (14 + (16 if first_waypoints else 0)) + 20 + (16 if first_waypoints else 0)
-
-
 def kind_code(kind: str) -> int:
     return _KIND_CODES[kind]
 
 
-__all__ = ["KINDS", "check_weights", "all_equal", "weighted_dijkstra", "weighted_fmm"]
+__all__ = ["KINDS", "check_weights", "all_equal", "real_numbers", "weighted_cells", "weighted_dijkstra",
+           "weighted_lone"]

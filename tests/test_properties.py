@@ -338,7 +338,7 @@ def garbage_test(arguments, max_examples):
 
 
 PARTITION_ARGS = {"sites": GOOD_SITES, "method": "dijkstra", "density": None, "snap": False,
-                  "order": 2, "first_waypoints": False}
+                  "order": 2, "first_waypoints": False, "weights": [1.0, 2.0], "kind": "power"}
 
 
 @garbage_test(sorted(PARTITION_ARGS), 300)
@@ -350,7 +350,8 @@ def test_geodesic_voronoi_garbage(name, value):
 
 LLOYD_ARGS = {"start": GOOD_SITES, "density": None, "method": "dijkstra", "centroid": "projected",
               "max_speed": 0.5, "dt": 1.0, "tol": 0.01, "patience": 3, "sensing": None, "robots": None,
-              "seed": 0, "order": 2}
+              "seed": 0, "order": 2, "weights": None, "kind": "power", "capacity": [1.0, 2.0],
+              "balance_tol": 0.01, "balance_iterations": 2, "feedforward": None, "start_time": 0.0}
 
 
 def _short_run(value):

@@ -143,9 +143,9 @@ def advance(state, pw, path_rc, n_points, budget, walked_rc):
 
 
 @nb.njit(cache=True, nogil=True)
-def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_flat, budget,
+def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_flat, budgets,
              longest, walked_rc, offsets, moved, resolution):
-    """Move every robot at most ``budget`` cells along its shortest free path.
+    """Move every robot i at most ``budgets[i]`` cells along its shortest free path.
 
     ``labels``/``dist`` (metres; cells are ``resolution`` metres wide) are a partition's
     flat padded arrays of width ``lpw``, either of the whole map or of a window whose
@@ -155,11 +155,11 @@ def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_f
     robot's own cell), or -1 for a robot that stays. ``longest``: the most cells a path
     can have (the largest cell's size).
     Robot i's walked polyline goes into ``walked_rc[offsets[i]:offsets[i + 1]]``, whose
-    room per robot is ``ceil(budget) + 4`` points: every segment but the first and the
-    last is at least one cell long. ``moved`` receives the lengths walked, in cells.
+    room is ``ceil(budgets[i]) + 4`` points: every segment but the first and the last is
+    at least one cell long (``walked_rc`` holds the sum). ``moved`` receives the lengths
+    walked, in cells.
     """
     n = start_rc.shape[0]
-    room = int(math.ceil(budget)) + 4
     trace = np.empty(longest, dtype=np.int64)
     pts = np.empty((longest + 2, 2))
     used = 0
@@ -180,7 +180,8 @@ def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_f
             pts[j + 1, 1] = cell % lpw - 1 + col0
         pts[k + 1, 0] = goal_rc[i, 0]
         pts[k + 1, 1] = goal_rc[i, 1]
-        m, length = advance(state, pw, pts, k + 2, budget, walked_rc[used:used + room])
+        room = int(math.ceil(budgets[i])) + 4
+        m, length = advance(state, pw, pts, k + 2, budgets[i], walked_rc[used:used + room])
         used += m
         moved[i] = length
     offsets[n] = used

@@ -60,6 +60,7 @@ import numba as nb
 import numpy as np
 
 from .common import SQRT2, diagonal_sides, neighbour
+from .motion import advance
 
 POWER = 0
 MULTIPLICATIVE = 1
@@ -243,6 +244,22 @@ def grow_site(dist, seen, touched, pw, shift, site, i, kind, weights, scale, rea
 
 
 @nb.njit(cache=True, nogil=True)
+def plain_keys(label0, dist0, weights, scale, kind, out):
+    """Each cell's key for its plain nearest site (inf where none); returns the largest."""
+    largest = -np.inf
+    for v in range(label0.shape[0]):
+        j = label0[v]
+        if j < 0:
+            out[v] = np.inf
+            continue
+        key = key_of(dist0[v], scale, weights[j], kind)
+        out[v] = key
+        if key > largest:
+            largest = key
+    return largest
+
+
+@nb.njit(cache=True, nogil=True)
 def reset_front(dist, seen, touched, n_touched):
     """Undo a front's marks on the cells it touched: ready for the next site."""
     for t in range(n_touched):
@@ -393,3 +410,40 @@ def _heappop(heap):
             break
     heap[pos] = last
     return top
+
+
+@nb.njit(cache=True, nogil=True)
+def walk_free_all(dist, seen, parent, touched, pw, shift, state, start_flat, goal_flat, start_rc, goal_rc,
+                  budgets, path, walked_rc, offsets, moved):
+    """gridcov._kernels.motion.walk_all for robots whose shortest path may cross other
+    robots' cells (weighted cells): each path is found by :func:`free_path` on the whole
+    map (``dist``/``seen``/``parent``/``touched`` its scratch, ``path`` room for the
+    longest path) instead of traced down the robot's own cell. ``goal_flat`` -1: the
+    robot stays. Returns the points written."""
+    n = start_rc.shape[0]
+    pts = np.empty((path.shape[0] + 2, 2))
+    used = 0
+    for i in range(n):
+        offsets[i] = used
+        if goal_flat[i] < 0:
+            walked_rc[used, 0] = start_rc[i, 0]
+            walked_rc[used, 1] = start_rc[i, 1]
+            used += 1
+            moved[i] = 0.0
+            continue
+        gr = goal_flat[i] // pw - 1
+        gc = goal_flat[i] % pw - 1
+        k = free_path(dist, seen, parent, touched, pw, shift, start_flat[i], goal_flat[i], gr, gc, path)
+        pts[0, 0] = start_rc[i, 0]
+        pts[0, 1] = start_rc[i, 1]
+        for j in range(k):
+            pts[j + 1, 0] = path[j] // pw - 1
+            pts[j + 1, 1] = path[j] % pw - 1
+        pts[k + 1, 0] = goal_rc[i, 0]
+        pts[k + 1, 1] = goal_rc[i, 1]
+        room = int(math.ceil(budgets[i])) + 4
+        m, length = advance(state, pw, pts, k + 2, budgets[i], walked_rc[used:used + room])
+        used += m
+        moved[i] = length
+    offsets[n] = used
+    return used

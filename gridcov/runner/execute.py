@@ -169,6 +169,9 @@ def _interrupted(exc: BaseException, out: Path, step: int, started: bool = True)
 
 def _new_record(inputs: Inputs) -> RunRecord:
     motion = inputs.scenario.motion
+    team = inputs.controller(inputs.start)
+    if hasattr(team, "record"):          # its stop rule knows the team's whole state
+        return team.record()
     return RunRecord(inputs.start, tol=motion.tol, patience=motion.patience)
 
 
@@ -179,7 +182,9 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
     phase = "stepping"
     pictures = None
     try:
-        team = inputs.controller(record.position_at(-1))
+        weights = record.extra("next_weights")
+        team = inputs.controller(record.position_at(-1), step=record.steps,
+                                 weights=weights[-1] if weights else None)
         team.index = record.steps
         # drawn on a second thread while the team steps; a resumed run first redraws its steps
         pictures = run_pictures(out, inputs, scenario.output)
@@ -199,10 +204,14 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
         goals = team.goals(final)
         converged_step = record.rule.converged_step
         run = CoverageRun.from_record(record, inputs.grid, motion.dt, sensing=inputs.sensing is not None,
-                                      settings=team.settings(), timings=record.timings())
+                                      settings=team.settings(), timings=record.timings(),
+                                      final_weights=getattr(team, "weights", None),
+                                      balancer=getattr(team, "balancer", None))
         tw = time.perf_counter()
         _checkpoint(out, record, summary, "all steps done; writing outputs")
         _write_data(out, inputs, record, final, goals)
+        if run.shares is not None:
+            _write_shares(out, run)
         write_s = time.perf_counter() - tw
         phase = "drawing"
         if progress is not None:
@@ -252,6 +261,11 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
     })
     if sensing is not None:
         summary.update(final_detection=float(run.detection[-1]), final_covered_fraction=float(run.covered_fraction[-1]))
+    if run.shares is not None:
+        summary.update(cells=scenario.robots.cells, final_weights=run.weights[-1], final_shares=run.shares[-1])
+        if run.targets is not None:
+            summary.update(targets=run.targets, balanced_step=run.balanced_step,
+                           balance_error=float(np.abs(run.shares[-1] / run.targets - 1).max()))
     summary["timings"].update({
         "steps_s": float(step_times.sum()), "step_median_s": float(np.median(step_times)) if len(step_times) else 0.0,
         "write_s": write_s, "render_s": sum(drawn["timings"].values()), "render_wait_s": drawn["wait_s"],
@@ -268,6 +282,15 @@ def _checkpoint(out: Path, record: RunRecord, summary: dict, note: str) -> None:
     save_record(record, out / "run.npz")
     summary.update(status="partial", note=note, steps=record.steps)
     write_summary(out, summary)
+
+
+def _write_shares(out: Path, run: CoverageRun) -> None:
+    rows = ["step,time_s,robot,weight,share,target"]
+    targets = run.targets
+    for t, (weights, shares) in enumerate(zip(run.weights.tolist(), run.shares.tolist())):
+        rows.extend(f"{t},{t * run.dt!r},{i},{w!r},{sh!r}," + ("" if targets is None else repr(float(targets[i])))
+                    for i, (w, sh) in enumerate(zip(weights, shares)))
+    write_text(out / "shares.csv", "\n".join(rows) + "\n", overwrite=True)
 
 
 def _write_data(out: Path, inputs: Inputs, record: RunRecord, final, goals) -> None:

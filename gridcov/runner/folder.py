@@ -22,8 +22,8 @@ from .._atomic import write_json, write_npz
 from ..errors import GridcovError, OutputExistsError, ResumeError
 from ..maps import load_map, save_map
 from ..scenario import Scenario
-from ..stepping import RunRecord, Step
-from .inputs import Inputs
+from ..stepping import RunRecord, Step, StopRule
+from .inputs import Inputs, make_density
 
 FILES = {
     "summary.json": "inputs, versions, status, convergence, costs, timings",
@@ -39,8 +39,9 @@ FILES = {
     "animation.mp4": "the whole run (MPEG-4), where OpenCV can encode it",
     "map.yaml": "the map the team ran on (ROS map_server), with map.pgm",
     "map.pgm": "the map image that map.yaml names",
-    "density.npz": "the density, when not uniform",
+    "density.npz": "the density, when not uniform (a moving one: at the start)",
     "dropped.npz": "the free cells largest_component dropped (a mask of the map), when any were",
+    "shares.csv": "weighted cells: step, time_s, robot, weight, share (of the mass), target per step",
     "deploy.npz": "with [deploy]: each robot's goal and its path there (points, offsets)",
 }
 
@@ -126,8 +127,8 @@ def save_inputs(out: Path, inputs: Inputs) -> None:
     for name in ("map.yaml", "map.pgm"):
         if (out / name).exists():
             (out / name).unlink()
-    if inputs.density is not None:
-        write_npz(out / "density.npz", {"density": inputs.density}, compressed=True, overwrite=True)
+    if inputs.density is not None:     # a moving one: its field at the start
+        write_npz(out / "density.npz", {"density": inputs.field_at(0.0)}, compressed=True, overwrite=True)
     if inputs.dropped is not None:
         write_npz(out / "dropped.npz", {"dropped": inputs.dropped}, compressed=True, overwrite=True)
     if inputs.plan is not None:
@@ -150,7 +151,9 @@ def inputs_from_folder(out: Path, scenario: Scenario, summary: dict) -> Inputs |
             plan = (z["goals"], tuple(z["path_points"][a:b] for a, b in zip(cuts[:-1], cuts[1:])))
     grid = load_map(out / "map.yaml")
     field = None
-    if scenario.density.kind != "uniform":
+    if scenario.density.kind in ("moving_gaussian", "frames"):
+        field = make_density(scenario, grid, str(out / "summary.json"))[0]
+    elif scenario.density.kind != "uniform":
         with np.load(out / "density.npz", allow_pickle=False) as z:
             field = densities.from_array(grid, z["density"])
     dropped = None
@@ -178,7 +181,20 @@ def save_record(record: RunRecord, path: Path) -> None:
         "covered_fraction": record.covered_fraction,
         "step_seconds": record.step_seconds,
         "finished": np.array(record.finished),
+        # a team that adapts more than its positions (weighted cells, a moving density)
+        "adapting": np.array(record.adapting, dtype=bool),
+        "state_keys": np.array([_hex(k) for k in record.state_keys], dtype=str),
+        "start_state": np.array(_hex(record.rule.start_state)),
+        **{f"extra_{name}": np.array(record.extra(name)) for name in record.extra_names},
     }, overwrite=True)
+
+
+def _hex(key: bytes | None) -> str:
+    return "-" if key is None else key.hex()
+
+
+def _unhex(text: str) -> bytes | None:
+    return None if text == "-" else bytes.fromhex(text)
 
 
 def load_record(path: Path, tol: float, patience: int) -> RunRecord:
@@ -186,17 +202,23 @@ def load_record(path: Path, tol: float, patience: int) -> RunRecord:
     with np.load(path, allow_pickle=False) as z:
         data = {k: z[k] for k in z.files}
     positions = data["positions"]
-    record = RunRecord(positions[0], tol=tol, patience=patience)
+    start_state = _unhex(str(data["start_state"])) if "start_state" in data else None
+    record = RunRecord(positions[0], tol=tol, patience=patience,
+                       rule=StopRule(tol, patience, positions[0], start_state=start_state))
     n = positions.shape[1]
     idx, pts = data["path_index"], data["path_points"]
     det, cov = data["detection"], data["covered_fraction"]
+    extras = {k[len("extra_"):]: v for k, v in data.items() if k.startswith("extra_")}
+    adapting = data.get("adapting", np.zeros(len(positions) - 1, bool))
+    keys = data.get("state_keys", np.full(len(positions) - 1, "-"))
     for t in range(len(positions) - 1):
         record.add(Step(index=t, positions=positions[t], goals=data["goals"][t], new_positions=positions[t + 1],
                         moved=data["moved"][t], paths=tuple(pts[idx[t * n + i]:idx[t * n + i + 1]] for i in range(n)),
                         partition=None, cost=float(data["cost"][t]),
                         detection=float(det[t]) if len(det) > t else math.nan,
                         covered_fraction=float(cov[t]) if len(cov) > t else math.nan,
-                        seconds=float(data["step_seconds"][t])))
+                        seconds=float(data["step_seconds"][t]), extras={k: v[t] for k, v in extras.items()},
+                        adapting=bool(adapting[t]), state_key=_unhex(str(keys[t]))))
     if bool(data["finished"]):
         record.final = (float(data["cost"][-1]), float(det[-1]) if len(det) else math.nan,
                         float(cov[-1]) if len(cov) else math.nan)

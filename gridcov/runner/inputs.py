@@ -15,6 +15,7 @@ from ..deployment import Drive, plan_deployment
 from ..errors import GridcovError, InputError
 from ..grid import GridMap
 from ..maps import load_map
+from ..moving import DensityFrames, MovingDensity, MovingGaussians
 from ..partition import geodesic_voronoi
 from ..provenance import map_files, sha256_file
 from ..scenario import Scenario
@@ -27,7 +28,7 @@ class Inputs:
 
     scenario: Scenario
     grid: GridMap
-    density: np.ndarray | None      # None: uniform
+    density: np.ndarray | MovingDensity | None      # None: uniform
     start: np.ndarray
     info: dict
     plan: tuple | None = None       # [deploy]: (goal of each robot (N, 2), the paths there)
@@ -38,18 +39,31 @@ class Inputs:
         s = self.scenario.sensing
         return None if s is None else Sensing(s.radius, s.falloff, s.scale)
 
-    def controller(self, positions) -> Coverage | Drive:
+    def field_at(self, t: float) -> np.ndarray | None:
+        """The density field at ``t`` seconds (None: uniform)."""
+        return self.density.at(self.grid, t) if isinstance(self.density, MovingDensity) else self.density
+
+    def controller(self, positions, *, step: int = 0, weights=None) -> Coverage | Drive:
         """The controller with the scenario's settings, at ``positions``: Lloyd's
         (:class:`Coverage`), or with ``[deploy]`` the drive to the planned deployment
-        (:class:`Drive`, whose state is its step index, set by the caller)."""
+        (:class:`Drive`, whose state is its step index, set by the caller). ``step``: the
+        step it stands at (a moving density's time); ``weights``: the cells' weights
+        there (a weighted team's, as its record says; the scenario's at the start)."""
         m = self.scenario.motion
         if self.plan is not None:
             goals, paths = self.plan
-            return Drive(self.grid, goals, paths, max_speed=m.max_speed, dt=m.dt, density=self.density,
+            return Drive(self.grid, goals, paths, max_speed=m.max_speed, dt=m.dt, density=self.field_at(0.0),
                          method=m.method, positions=positions)
-        return Coverage(self.grid, positions, density=self.density, method=m.method, centroid=m.centroid,
-                        max_speed=m.max_speed, dt=m.dt, tol=m.tol, patience=m.patience,
-                        sensing=self.sensing)
+        team = self.scenario.team_arrays()
+        r = self.scenario.robots
+        kind = "power" if r.cells == "plain" else r.cells
+        start_weights = team["weights"] if weights is None else weights
+        coverage = Coverage(self.grid, positions, density=self.density, method=m.method, centroid=m.centroid,
+                            max_speed=team["max_speed"], dt=m.dt, tol=m.tol, patience=m.patience,
+                            sensing=self.sensing, weights=start_weights, kind=kind, capacity=team["capacity"],
+                            balance_tol=r.balance_tol, feedforward=m.feedforward)
+        coverage.index = step
+        return coverage
 
 
 def _load_grid(spec) -> tuple[GridMap, np.ndarray | None, dict]:
@@ -77,11 +91,15 @@ def _load_grid(spec) -> tuple[GridMap, np.ndarray | None, dict]:
     return grid, dropped, info
 
 
-def _make_density(scenario: Scenario, grid: GridMap, source: str):
+def make_density(scenario: Scenario, grid: GridMap, source: str):
+    """The scenario's density on ``grid``: None (uniform), a field, or a MovingDensity;
+    and what summary.json says of it."""
     d = scenario.density
     try:
         if d.kind == "uniform":
             return None, {"kind": "uniform"}
+        if d.kind in ("moving_gaussian", "frames"):
+            return _make_moving(d, grid)
         if d.kind == "gaussian":
             field = densities.gaussian_mixture(grid, d.means, sigma=d.sigma, cov=d.cov, weights=d.weights,
                                                baseline=d.baseline)
@@ -95,6 +113,31 @@ def _make_density(scenario: Scenario, grid: GridMap, source: str):
         raise type(exc)(f"{source}: [density] {text}") from None
     info["mass"] = float(field.sum() * grid.cell_area)
     return field, info
+
+
+def _make_moving(d, grid: GridMap):
+    if d.kind == "moving_gaussian":
+        moving = MovingGaussians([list(p) for p in d.paths], sigma=d.sigma, cov=d.cov, weights=d.weights,
+                                 baseline=d.baseline, speed=d.speed, mode=d.mode)
+        info = {"kind": d.kind}
+    else:
+        frames = [_read_frame(grid, f, d) for f in d.frames]
+        moving = DensityFrames(frames, d.times)
+        info = {"kind": d.kind, "frames": {str(f): sha256_file(Path(f)) for f in d.frames}}
+    moving.check(grid)
+    info["mass_at_start"] = float(moving.at(grid, 0.0).sum() * grid.cell_area)
+    return moving, info
+
+
+def _read_frame(grid: GridMap, path: Path, d) -> np.ndarray:
+    """A frame from a .npy array of the map's shape, or an image (as [density] image)."""
+    if Path(path).suffix.lower() == ".npy":
+        try:
+            values = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"frames: {path} is not a readable .npy array ({exc})") from None
+        return densities.from_array(grid, values)
+    return densities.from_image(grid, path, resize=d.resize, invert=d.invert)
 
 
 def _make_start(scenario: Scenario, grid: GridMap, source: str, density=None) -> np.ndarray:
@@ -115,13 +158,14 @@ def prepare(scenario: Scenario, *, source: str = "scenario", progress=None) -> I
     ``[deploy]``, also plan the deployment and the robots' trips (deterministic;
     ``progress`` hears of its stages, see :func:`gridcov.deploy`)."""
     grid, dropped, map_info = _load_grid(scenario.map)
-    field, density_info = _make_density(scenario, grid, source)
-    start = _make_start(scenario, grid, source, field)
+    field, density_info = make_density(scenario, grid, source)
+    at_start = field.at(grid, 0.0) if isinstance(field, MovingDensity) else field
+    start = _make_start(scenario, grid, source, at_start)
     info = {"map": map_info, "density": density_info}
     plan = None
     if scenario.deploy is not None:
         d = scenario.deploy
-        found, assignment = plan_deployment(grid, start, density=field, method=scenario.motion.method,
+        found, assignment = plan_deployment(grid, start, density=at_start, method=scenario.motion.method,
                                             starts=d.starts, budget_steps=d.budget_steps, objective=d.objective,
                                             seed=scenario.robots.seed, progress=progress)
         plan = (found.positions[assignment.goal_of_robot], assignment.paths)
@@ -130,7 +174,7 @@ def prepare(scenario: Scenario, *, source: str = "scenario", progress=None) -> I
                           "positions": found.positions.tolist(), "objective": d.objective,
                           "goal_of_robot": assignment.goal_of_robot.tolist(),
                           "travel_total_m": assignment.total, "travel_longest_m": assignment.longest,
-                          "start_cost": float(geodesic_cost(grid, start, field, scenario.motion.method))}
+                          "start_cost": float(geodesic_cost(grid, start, at_start, scenario.motion.method))}
     return Inputs(scenario, grid, field, start, info, plan, dropped)
 
 
@@ -139,4 +183,4 @@ def geodesic_cost(grid: GridMap, positions, density, method: str) -> float:
     return geodesic_voronoi(grid, positions, density=density, method=method).cost
 
 
-__all__ = ["Inputs", "prepare", "geodesic_cost"]
+__all__ = ["Inputs", "prepare", "geodesic_cost", "make_density"]

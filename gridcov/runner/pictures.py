@@ -18,6 +18,7 @@ import numpy as np
 from .._parallel import worker_count
 from ..errors import ResumeError
 from ..incremental import IncrementalPartition
+from ..moving import MovingDensity
 from ..partition import geodesic_voronoi
 from ..run_pictures import RunPictures, snapshot_name
 from ..scenario import OutputSpec, Scenario
@@ -38,28 +39,35 @@ def run_pictures(out: Path, inputs: Inputs, output: OutputSpec, *, threaded: boo
     return RunPictures(out, inputs.grid, inputs.start, name=default_name(scenario), dt=scenario.motion.dt,
                        iterations=scenario.motion.iterations, snapshots=output.snapshots,
                        animation=output.animation, mp4=output.mp4, fps=output.fps, max_frames=output.max_frames,
-                       dpi=output.dpi, density=inputs.density, dropped=inputs.dropped, numbers=output.numbers,
+                       dpi=output.dpi, density=inputs.field_at(0.0), dropped=inputs.dropped, numbers=output.numbers,
                        threaded=threaded)
 
 
-def partitions(inputs: Inputs, positions):
-    """The partition at each of ``positions`` in turn, as the run's controller computes it
-    (Dijkstra cells updated from the one before: the same, faster)."""
+
+def partitions(inputs: Inputs, record: RunRecord, steps):
+    """The partition at each of the record's states ``steps`` in turn, as the run's
+    controller computed it: Dijkstra cells updated from the one before (the same, faster),
+    or, for weighted cells or a moving density, the controller at that state (its
+    weights as the record says, the density at that time)."""
     m = inputs.scenario.motion
-    if m.method == "dijkstra":
+    used = record.extra("weights") + record.extra("next_weights")[-1:]
+    if used or isinstance(inputs.density, MovingDensity):
+        for t in steps:
+            yield inputs.controller(record.position_at(t), step=t, weights=used[t] if used else None).partition
+    elif m.method == "dijkstra":
         parts = IncrementalPartition(inputs.grid, density=inputs.density)
-        for p in positions:
-            yield parts.update(p)
+        for t in steps:
+            yield parts.update(record.position_at(t))
     else:
-        for p in positions:
-            yield geodesic_voronoi(inputs.grid, p, method=m.method, density=inputs.density)
+        for t in steps:
+            yield geodesic_voronoi(inputs.grid, record.position_at(t), method=m.method, density=inputs.density)
 
 
 def replay(pictures: RunPictures, inputs: Inputs, record: RunRecord, upto: int,
            progress: Progress | None = None) -> None:
     """Feed ``pictures`` the first ``upto`` states of ``record`` and the steps after them."""
     goals, paths, costs = record.goals, record.paths, record.costs
-    for t, part in enumerate(partitions(inputs, (record.position_at(t) for t in range(upto)))):
+    for t, part in enumerate(partitions(inputs, record, range(upto))):
         pictures.state(t, part, record.position_at(t), goals[t], costs[t])
         pictures.moved(paths[t])
         if progress is not None:
@@ -95,8 +103,10 @@ def render_outputs(out: Path, inputs: Inputs, record: RunRecord, output: OutputS
     pictures = run_pictures(out, inputs, output)
     try:
         replay(pictures, inputs, record, record.steps, progress)
-        final = next(partitions(inputs, [record.position_at(-1)]))
-        goals = inputs.controller(record.position_at(-1)).goals(final)
+        final = next(partitions(inputs, record, [record.steps]))
+        used = record.extra("next_weights")
+        goals = inputs.controller(record.position_at(-1), step=record.steps,
+                                  weights=used[-1] if used else None).goals(final)
         return finish(pictures, out, inputs, record, final, goals)
     except BaseException:
         pictures.abort()

@@ -164,3 +164,31 @@ def renamed_arguments(**renames):
             return func(*args, **kwargs)
         return inner
     return wrap
+
+
+def radii(value, name: str, n: int) -> np.ndarray | None:
+    """A sensing or cell radius in metres: one number for every robot or one per robot
+    ((n,) array). Returns None for no limit (None or inf) and else an (n,) float64 array.
+    Per-robot radii must all be finite (or all inf)."""
+    if value is None:
+        return None
+    number = _as_float(value)
+    if number is not None:
+        if not (number > 0):   # also NaN
+            raise InputError(f"{name}: expected a number > 0 in metres (inf: no limit), got {describe(value)}")
+        return None if number == math.inf else np.full(n, number)
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        arr = None
+    if arr is None or arr.ndim != 1 or isinstance(value, (str, bytes)):
+        raise InputError(f"{name}: expected a number > 0 in metres or one per robot, got {describe(value)}")
+    if arr.shape != (n,):
+        raise InputError(f"{name}: expected one radius per robot ({n}), got {arr.shape[0]}")
+    if not (arr > 0).all():
+        raise InputError(f"{name}: expected radii > 0 in metres, got {describe(float(arr[~(arr > 0)][0]))}")
+    if np.isinf(arr).all():
+        return None
+    if np.isinf(arr).any():
+        raise InputError(f"{name}: expected finite radii per robot (inf only for all of them), got some inf")
+    return arr

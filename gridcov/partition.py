@@ -5,6 +5,12 @@ Dijkstra on the 8-connected no-corner-cutting grid (``method="dijkstra"``), by f
 marching, whose distances approximate the Euclidean length of the shortest free path
 (``method="fmm"``), or exactly that length by the any-angle engine (``"anyangle"``).
 
+Range-limited cells (``radius=r``, Cortés, Martínez and Bullo 2005): a site's cell is
+the part of its geodesic cell within distance r of it, V_i ∩ B(p_i, r). The fronts stop
+at r, so the work falls with r; what lies farther than r from every site is unassigned
+(label -1) and reported (``uncovered_area``, ``uncovered_mass``). Within r the labels
+and distances are those of the unlimited partition (bit for bit with Dijkstra).
+
 Ties go to the lowest site index. Two sites in one cell: Dijkstra gives it to the lower
 index (the other's is empty until it moves); fmm and anyangle, from exact positions, share it.
 
@@ -20,11 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import anyangle, config
+from . import anyangle, config, ranges
 from ._kernels import common, dijkstra, fmm, reduce
 from ._memory import check_partition_memory
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
-from ._validate import choice, flag, int_choice, readonly
+from ._validate import choice, flag, int_choice, radii, readonly
 from .choices import METHODS
 from .density import as_density
 from .errors import InputError, describe
@@ -58,10 +64,13 @@ class Partition:
     weights, kind : (N,) ndarray of float and str, or None
         The weights and kind (``"power"``, ``"multiplicative"``) of weighted cells; None
         for plain cells, and for equal weights (whose cells are the plain ones).
+    radius : (N,) ndarray of float or None
+        Each site's cell radius in metres (range-limited cells), None for no limit.
 
     Derived on first use: ``area``, ``mass``, ``centroids``, ``neighbors``, ``cost``,
     ``unreachable_cells``, ``unreachable_fraction``, ``unreachable_components``,
-    ``empty_sites``. ``plot()`` draws it (a matplotlib figure), and a notebook shows it.
+    ``empty_sites``, and for range-limited cells ``uncovered_cells``, ``uncovered_area``,
+    ``uncovered_mass``. ``plot()`` draws it (a matplotlib figure), and a notebook shows it.
 
     The flat view, for kernels and for code that runs them on windows of the map:
     ``flat_labels``, ``flat_distance`` and ``flat_first_waypoint`` are the same arrays
@@ -83,6 +92,7 @@ class Partition:
     pivots: object | None = field(default=None, repr=False)   # "anyangle": its anyangle.TautPaths
     weights: np.ndarray | None = None
     kind: str | None = None
+    radius: np.ndarray | None = None
 
     @property
     def labels(self) -> np.ndarray:
@@ -98,12 +108,12 @@ class Partition:
 
     @classmethod
     def from_flat(cls, grid: GridMap, sites, site_cells, method: str, density, snapped, labels, distance,
-                  first_waypoint=None, pivots=None, *, weights=None, kind=None) -> "Partition":
+                  first_waypoint=None, pivots=None, *, weights=None, kind=None, radius=None) -> "Partition":
         """A partition from flat padded arrays (see the class docstring), as the engines
         and the incremental update make them; the arrays are taken as they are."""
         return cls(grid=grid, sites=sites, site_cells=site_cells, method=method, density=density, snapped=snapped,
                    _labels_flat=labels, _dist_flat=distance, _first_waypoint=first_waypoint, pivots=pivots,
-                   weights=weights, kind=kind)
+                   weights=weights, kind=kind, radius=radius)
 
     @property
     def flat_labels(self) -> np.ndarray:
@@ -156,8 +166,38 @@ class Partition:
 
     @functools.cached_property
     def cost(self) -> float:
-        """The locational cost H = sum_i integral over V_i of d(q, p_i)^2 phi(q) dq."""
-        return float(self.cell_cost.sum())
+        """The locational cost H = sum_i integral over V_i of d(q, p_i)^2 phi(q) dq; for
+        range-limited cells H_r = sum_i integral over V_i ∩ B(p_i, r) of d^2 phi plus r^2
+        times the uncovered mass (the largest radius when they differ), which the
+        move-to-centroid law decreases (Cortés, Martínez and Bullo 2005)."""
+        if self.radius is None:
+            return float(self.cell_cost.sum())
+        return float(self.cell_cost.sum() + self.outside_weight * self.uncovered_mass)
+
+    @property
+    def outside_weight(self) -> float:
+        """What H_r charges per unit of uncovered mass: r^2 (0 without a radius)."""
+        return 0.0 if self.radius is None else float(self.radius.max()) ** 2
+
+    @functools.cached_property
+    def _uncovered(self) -> tuple[int, float]:
+        return (0, 0.0) if self.radius is None else ranges.uncovered(self.grid, self.site_cells, self.labels,
+                                                                    self.density)
+
+    @property
+    def uncovered_cells(self) -> int:
+        """Reachable free cells farther than its radius from every site (0 without one)."""
+        return self._uncovered[0]
+
+    @property
+    def uncovered_area(self) -> float:
+        """m^2 of the reachable free space beyond every site's radius."""
+        return self._uncovered[0] * self.grid.cell_area
+
+    @property
+    def uncovered_mass(self) -> float:
+        """Integral of the density over the reachable free space beyond every radius."""
+        return self._uncovered[1] * self.grid.cell_area
 
     @functools.cached_property
     def bounding_boxes(self) -> np.ndarray:
@@ -192,7 +232,7 @@ class Partition:
     @functools.cached_property
     def unreachable_cells(self) -> int:
         """Free cells that no site can reach (their component holds no site)."""
-        return int(self.grid.free_count - self._moments[0][:, reduce.COUNT].sum())
+        return int(self.grid.free_count - self._moments[0][:, reduce.COUNT].sum() - self.uncovered_cells)
 
     @property
     def unreachable_fraction(self) -> float:
@@ -212,8 +252,10 @@ class Partition:
         return readonly(np.flatnonzero(self._moments[0][:, reduce.COUNT] == 0))
 
     def __repr__(self) -> str:
+        limited = "" if self.radius is None else \
+            f", radius {ranges.words(self.radius)} m, uncovered {self.uncovered_area:.3g} m^2"
         return (f"Partition({self.n_sites} sites, method={self.method!r}, map {self.grid.shape[0]}x"
-                f"{self.grid.shape[1]}, unreachable {100 * self.unreachable_fraction:.1f} %)")
+                f"{self.grid.shape[1]}, unreachable {100 * self.unreachable_fraction:.1f} %{limited})")
 
     def plot(self, **kwargs):
         """A matplotlib figure of the partition: cells, sites, centroids, a legend (keywords
@@ -231,7 +273,7 @@ class Partition:
 
 def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=None,
                      snap: bool = False, order: int = 2, first_waypoints: bool = False,
-                     weights=None, kind: str = "power") -> Partition:
+                     weights=None, kind: str = "power", radius=None) -> Partition:
     """The geodesic Voronoi partition of ``grid``'s free space by ``sites``.
 
     Parameters
@@ -262,6 +304,13 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
         the owner. Equal weights give the plain partition bit for bit; on fast
         marching and "anyangle" each site runs alone. See
         :mod:`gridcov.weighted` for the method and its cost.
+    radius : float or (N,) array_like, optional
+        Range-limited cells: each site's cell is the part of its geodesic cell within
+        this many metres of it (one radius, or one per site); cells beyond every site's
+        radius are unassigned. None or inf: no limit (the plain partition, bit for bit).
+        The fronts stop at the largest radius; with radii that differ, a cell owned by a
+        site farther than that site's radius is then cut off. With weights the weighted
+        cell is cut at the radius afterwards (exact: ``distance`` is to the owner).
 
     Returns
     -------
@@ -279,19 +328,25 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     w = None if weights is None else check_weights(weights, len(pts), kind)
     if w is not None and all_equal(w):
         w = None    # the plain argmin, decided by the plain engine: bit for bit
+    site_radius = radii(radius, "radius", len(pts))
     if w is not None:
         (labels, dist, waypoints), pivots = weighted_cells(
             grid, pts, cells, w, kind, method, first_waypoints, dijkstra_state,
             lambda points: _lone_field(grid, points, method, order, first_waypoints)), None
+        if site_radius is not None:         # V_i^w ∩ B(p_i, r_i): distance is to the owner
+            ranges.clip(labels, dist, site_radius)
     elif method == "anyangle":                # with the pivots that give the exact paths
         labels, dist, waypoints, pivots = anyangle.run(grid, pts, first_waypoints)
+        if site_radius is not None:
+            ranges.clip(labels, dist, site_radius)
     elif method == "dijkstra":
-        (labels, dist, waypoints), pivots = _run_dijkstra(grid, pts, cells, first_waypoints), None
+        (labels, dist, waypoints), pivots = _run_dijkstra(grid, pts, cells, first_waypoints, site_radius), None
     else:
-        (labels, dist, waypoints), pivots = _run_fmm(grid, pts, order, first_waypoints), None
+        (labels, dist, waypoints), pivots = _run_fmm(grid, pts, order, first_waypoints, site_radius), None
     return Partition.from_flat(grid, readonly(pts), readonly(cells), method, phi, readonly(snapped), readonly(labels),
                                readonly(dist), None if waypoints is None else readonly(waypoints), pivots,
-                               weights=None if w is None else readonly(w), kind=None if w is None else kind)
+                               weights=None if w is None else readonly(w), kind=None if w is None else kind,
+                               radius=None if site_radius is None else readonly(site_radius))
 
 
 def _lone_field(grid: GridMap, points: np.ndarray, method: str, order: int, want_waypoints: bool):
@@ -302,16 +357,24 @@ def _lone_field(grid: GridMap, points: np.ndarray, method: str, order: int, want
     return _run_fmm(grid, points, order, want_waypoints)
 
 
-def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool):
-    dist, labels, waypoints, shift = dijkstra_state(grid, pts, cells, want_waypoints)
+def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool,
+                  site_radius: np.ndarray | None = None):
+    cut = ranges.dijkstra_cutoff(site_radius, grid.resolution, dijkstra.fixed_point_shift(grid.free_count))
+    dist, labels, waypoints, shift = dijkstra_state(grid, pts, cells, want_waypoints, limit=cut)
     dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, dist.shape[0])
-    return labels, dist.view(np.float64), waypoints
+    dist = dist.view(np.float64)
+    if site_radius is not None and site_radius.min() < site_radius.max():
+        ranges.clip(labels, dist, site_radius)
+    return labels, dist, waypoints
 
 
-def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool):
+def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool,
+             site_radius: np.ndarray | None = None):
     """Fast marching from sites at world points ``pts``: flat padded labels (int32),
     travel times (float64 metres) and first waypoints or None (see
-    gridcov._kernels.fmm)."""
+    gridcov._kernels.fmm). With ``site_radius`` the fronts stop a few cells beyond the
+    largest radius (so that the march order within it is the unlimited one) and what
+    lies beyond each site's radius is then unassigned."""
     h, w = grid.shape
     pw = w + 2
     state = common.padded_state(grid.free)  # 0 obstacle, 1 free = FAR
@@ -335,32 +398,38 @@ def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool):
         buckets[slot, : len(members)] = members
         blen[slot] = len(members)
     cursor = np.zeros(3, dtype=np.int64)
+    cut = ranges.fmm_cutoff(site_radius, grid.resolution)
     while fmm.march(state, T, labels, first, pw, grid.resolution, order, width,
-                    buckets, blen, cursor, want_waypoints, site_rc, float(config.FMM_VISIBLE_SLACK)):
+                    buckets, blen, cursor, want_waypoints, site_rc, float(config.FMM_VISIBLE_SLACK), cut):
         bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - margin) + margin), dtype=buckets.dtype)
         bigger[:, : buckets.shape[1]] = buckets
         buckets = bigger
     labels[labels < 0] = -1  # every reached cell ends frozen; the rest are unreachable
+    if site_radius is not None:
+        ranges.clip(labels, T, site_radius)
     return labels, T, (first if want_waypoints else None)
 
 
-def dijkstra_state(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool = False):
+def dijkstra_state(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool = False, *,
+                   limit=dijkstra.UNREACHED):
     """The fixed-point state of a fresh Dijkstra partition: (dist, labels, waypoints or
-    None, shift), flat and padded (see gridcov._kernels.dijkstra).
+    None, shift), flat and padded (see gridcov._kernels.dijkstra); ``limit``: the
+    queue's cutoff (fixed point).
 
     On a large map with two cores free the work is split in two halves run at once and
     joined exactly (see ``_split_state``); the result does not depend on it."""
     h, w = grid.shape
     shift = dijkstra.fixed_point_shift(grid.free_count)
     if not want_waypoints and h >= 64 and h * w >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
-        dist, labels = _split_state(grid, cells, shift)
+        dist, labels = _split_state(grid, cells, shift, limit)
         return dist, labels, None, shift
-    labels, dist, waypoints = grow_cells(grid.free, cells, grid.world_to_grid(pts), shift, want_waypoints)
+    labels, dist, waypoints = grow_cells(grid.free, cells, grid.world_to_grid(pts), shift, want_waypoints,
+                                         limit=limit)
     return dist, labels, waypoints, shift
 
 
 def grow_cells(free: np.ndarray, cells: np.ndarray, site_rc: np.ndarray, shift: int, want_waypoints: bool,
-               row0: int = 0, col0: int = 0):
+               row0: int = 0, col0: int = 0, *, limit=dijkstra.UNREACHED):
     """Multi-source Dijkstra on a free mask: the whole map's, or a window whose cell
     (0, 0) is the map's (row0, col0). ``cells`` are the sites' (row, col) in the mask,
     in the order that breaks ties; ``site_rc`` their continuous cell coordinates in the
@@ -368,7 +437,8 @@ def grow_cells(free: np.ndarray, cells: np.ndarray, site_rc: np.ndarray, shift: 
     of the whole map's free cells, so that windows and map agree to the bit).
 
     Returns flat padded (labels, fixed-point int64 distances, waypoints or None); turn
-    the distances into metres with dijkstra.finalize_distance."""
+    the distances into metres with dijkstra.finalize_distance. ``limit``: the queue's
+    cutoff (fixed point; see dijkstra.cutoff)."""
     h, w = free.shape
     pw = w + 2
     n_padded = (h + 2) * pw
@@ -381,11 +451,12 @@ def grow_cells(free: np.ndarray, cells: np.ndarray, site_rc: np.ndarray, shift: 
     first = np.zeros((2, n_padded)) if want_waypoints else np.zeros((2, 1))
     # a bucket holds the cells of one cell-wide band of every front; doubled when full
     dijkstra.run_queue(dist, labels, pw, shift, sites, np.zeros(len(sites), dtype=np.int64), False,
-                       first, site_rc, want_waypoints, capacity=max(4096, 16 * (h + w)), row0=row0, col0=col0)
+                       first, site_rc, want_waypoints, capacity=max(4096, 16 * (h + w)), row0=row0, col0=col0,
+                       limit=limit)
     return labels, dist, (first if want_waypoints else None)
 
 
-def _split_state(grid: GridMap, cells: np.ndarray, shift: int):
+def _split_state(grid: GridMap, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED):
     """Dijkstra on both cores with the same result as on one.
 
     The rows are cut in two halves. Each half is solved on its own thread from its own
@@ -417,7 +488,7 @@ def _split_state(grid: GridMap, cells: np.ndarray, shift: int):
         placed = dijkstra.place_sites(dist, labels, seeds, seed_labels)
         dijkstra.run_queue(dist, labels, pw, shift, placed, np.zeros(len(placed), dtype=np.int64),
                            False, np.zeros((2, 1)), np.zeros((1, 2)), False,
-                           capacity=max(4096, 8 * (n_rows + w)))
+                           capacity=max(4096, 8 * (n_rows + w)), limit=limit)
 
     map_tasks(solve, halves)   # the kernels release the GIL
     # drop the wall row: the bottom half's rows move up by one, row by row in order (an
@@ -435,7 +506,7 @@ def _split_state(grid: GridMap, cells: np.ndarray, shift: int):
     keys = np.empty(len(band), dtype=np.int64)
     incremental.sort_by_bucket(band, dist, shift, seeds, keys)
     dijkstra.run_queue(dist, labels, pw, shift, seeds, keys, True, np.zeros((2, 1)),
-                       np.zeros((1, 2)), False, capacity=max(4096, 16 * (h + w)))
+                       np.zeros((1, 2)), False, capacity=max(4096, 16 * (h + w)), limit=limit)
     return dist, labels
 
 

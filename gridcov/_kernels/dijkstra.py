@@ -80,7 +80,7 @@ def place_sites(dist, labels, seeds, seed_labels):
 
 @nb.njit(cache=True, nogil=True)
 def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-         waypoint, site_rc, want_waypoints, row0=0, col0=0):
+         waypoint, site_rc, want_waypoints, row0=0, col0=0, limit=UNREACHED):
     """Run the bucket queue from ``seeds`` until it is empty (returns 0) or a bucket is
     nearly full (returns 1; enlarge ``buckets`` and call again: ``cursor`` holds where to
     resume).
@@ -97,6 +97,9 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
     waypoint of v's shortest path from its site (see ``_first_waypoint_at``; ``site_rc``
     holds the sites' positions in cell coordinates). On a window of a larger map whose
     cell (0, 0) is the map's (row0, col0), ``site_rc`` and the waypoints are the map's.
+
+    ``limit`` (fixed point) is the cutoff of range-limited cells: no cell gets a distance
+    above it, so the fronts stop there and the work falls with it.
     """
     cap = buckets.shape[1] - _BUCKET_MARGIN
     one = np.int64(1) << shift
@@ -147,6 +150,8 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             if want_waypoints:
                 _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc,
                                    row0, col0)
+            if dv + one > limit:       # cutoff: no step from v stays within it
+                continue
             dn = dist[v - pw]
             de = dist[v + 1]
             ds = dist[v + pw]
@@ -164,6 +169,8 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
                     if push_ties:
                         buckets[nb_, blen[nb_]] = u
                         blen[nb_] += 1
+            if dv + diagonal > limit:  # cutoff
+                continue
             # diagonals: only where both orthogonal cells beside the step are free
             nd = dv + diagonal
             nb_ = (nd >> shift) & 3
@@ -244,6 +251,22 @@ def finalize_distance(dist, labels, resolution, shift, start, stop):
             out[i] = np.float64(dist[i]) * scale
 
 
+def cutoff(radius_m: float, resolution: float, shift: int) -> np.int64:
+    """The fixed-point ``limit`` of ``grow`` for a radius in metres: the largest distance
+    that finalize_distance turns into no more than ``radius_m`` (UNREACHED for inf)."""
+    if not math.isfinite(radius_m):
+        return UNREACHED
+    scale = resolution / 2.0 ** shift
+    if radius_m / scale >= 2.0 ** 62:   # beyond any path on the map
+        return np.int64(UNREACHED - 1)
+    k = int(radius_m / scale)
+    while k > 0 and float(np.float64(k) * scale) > radius_m:
+        k -= 1
+    while float(np.float64(k + 1) * scale) <= radius_m:
+        k += 1
+    return np.int64(min(k, int(UNREACHED) - 1))
+
+
 def fixed_point_shift(free_cells: int) -> int:
     """Fractional bits such that no shortest path on a map with ``free_cells`` free
     cells can overflow an int64 (sqrt(2) per cell at most, with room to add one step)."""
@@ -252,12 +275,12 @@ def fixed_point_shift(free_cells: int) -> int:
 
 
 def run_queue(dist, labels, pw, shift, seeds, seed_keys, push_ties, waypoint, site_rc,
-              want_waypoints, capacity, row0=0, col0=0):
-    """``grow`` until done, enlarging the buckets whenever it asks."""
+              want_waypoints, capacity, row0=0, col0=0, limit=UNREACHED):
+    """``grow`` until done, enlarging the buckets whenever it asks (``limit``: its cutoff)."""
     buckets, blen = bucket_store(capacity, dist.shape[0])
     cursor = np.zeros(4, dtype=np.int64)
     while grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-               waypoint, site_rc, want_waypoints, row0, col0):
+               waypoint, site_rc, want_waypoints, row0, col0, limit):
         buckets = enlarge(buckets)
 
 

@@ -135,7 +135,7 @@ def _first_waypoint_at(v, lab, T, labels, pw, h, waypoint, site_rc, slack):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
-          buckets, blen, cursor, want_waypoints, site_rc, visible_slack):
+          buckets, blen, cursor, want_waypoints, site_rc, visible_slack, limit=np.inf):
     """Freeze cells in bucket order until the queue is empty (returns 0) or a bucket may
     be full (returns 1; enlarge ``buckets`` and call again with the same cursor).
 
@@ -144,6 +144,9 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     "n is frozen and belongs to site". Freezing v changes only the candidate of v's site
     at its neighbours (the candidates of other sites there depend on cells that did
     not change), so only that one is recomputed and compared with the current best.
+
+    ``limit`` (metres) is the cutoff of range-limited cells: a time above it is never
+    given, so the fronts stop there.
     """
     n_buckets = buckets.shape[0]
     mask = n_buckets - 1
@@ -228,6 +231,8 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                         a1 = 2.25
                         b1 = (4.0 * b1 - T[n1 + step1]) * (1.0 / 3.0)
                 t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
+                if t > limit:          # cutoff
+                    continue
                 t_old = T[u]
                 if t < t_old or (t == t_old and lab < ~labels[u]):
                     T[u] = t

@@ -1,0 +1,139 @@
+"""Range-limited partitions (``radius=r``) against scipy's Dijkstra, against the unlimited
+partition cut at r, and their uncovered area, mass and cost H_r against numpy sums."""
+
+import re
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import gridcov
+from gridcov import GridMap, InputError, geodesic_voronoi, synthetic
+
+from conftest import MAPS
+from test_partition import map_and_sites, oracle, sites_world
+
+
+def cut_oracle(free, cells, resolution, radius):
+    """scipy distances cut per site: (distance, labels) with inf / -1 beyond each site's
+    radius, and the cells within 1e-9 m of a radius (where round-off may decide)."""
+    _, best, labels, _ = oracle(free, cells, resolution)
+    own = radius[np.maximum(labels, 0)]
+    inside = np.isfinite(best) & (best <= own)
+    edge = np.isfinite(best) & (np.abs(best - own) < 1e-9)
+    return np.where(inside, best, np.inf), np.where(inside, labels, -1), edge
+
+
+@settings(max_examples=120, deadline=None)
+@given(map_and_sites(), st.floats(0.05, 2.5), st.booleans())
+def test_dijkstra_limited_matches_scipy(case, r, per_site):
+    free, cells, offsets = case
+    grid = GridMap(free, resolution=0.1, origin=(2.0, -1.0))
+    n = len(cells)
+    radius = np.linspace(r, 2 * r, n) if per_site else np.full(n, r)
+    part = geodesic_voronoi(grid, sites_world(grid, cells, offsets), radius=radius if per_site else r)
+    dist, labels, edge = cut_oracle(free, cells, 0.1, radius)
+    sure = ~edge
+    np.testing.assert_array_equal(part.labels[sure], labels[sure])
+    np.testing.assert_array_equal(np.isfinite(part.distance[sure]), np.isfinite(dist[sure]))
+    finite = np.isfinite(dist) & sure
+    np.testing.assert_allclose(part.distance[finite], dist[finite], rtol=1e-9, atol=0)
+    # uncovered: reachable by some site (scipy), beyond every radius
+    _, best, _, _ = oracle(free, cells, 0.1)
+    uncovered = np.isfinite(best) & (part.labels < 0)
+    assert part.uncovered_cells == int(uncovered.sum())
+    assert part.unreachable_cells == int((free & ~np.isfinite(best)).sum())
+    assert part.uncovered_cells + part.unreachable_cells + int((part.labels >= 0).sum()) == int(free.sum())
+
+
+@pytest.mark.parametrize("method", ["dijkstra", "fmm"])
+@pytest.mark.parametrize("name", ["office.yaml", "maze.yaml", "ros/willow_2010/willow-2010-02-18-0.10.yaml"])
+def test_limited_is_the_unlimited_partition_cut_at_r(method, name):
+    """Within r every label and distance is the unlimited one, to the bit, on both engines
+    (fast marching stops its fronts a few cells past r, so its march order within r is
+    unchanged); radius=inf is the unlimited partition itself."""
+    grid = gridcov.load_map(MAPS / name)
+    sites = gridcov.start_positions(grid, 12, "random", seed=5)
+    full = geodesic_voronoi(grid, sites, method=method, first_waypoints=True)
+    same = geodesic_voronoi(grid, sites, method=method, first_waypoints=True, radius=np.inf)
+    for a, b in ((full.flat_labels, same.flat_labels), (full.flat_distance, same.flat_distance),
+                 (full.flat_first_waypoint, same.flat_first_waypoint)):
+        np.testing.assert_array_equal(a, b)
+    assert same.radius is None and same.cost == full.cost
+    rng = np.random.default_rng(1)
+    for radius in (0.7, 2.0, rng.uniform(0.5, 3.0, len(sites))):
+        part = geodesic_voronoi(grid, sites, method=method, first_waypoints=True, radius=radius)
+        own = np.broadcast_to(radius, (len(sites),))[np.maximum(full.labels, 0)]
+        keep = full.distance <= own
+        np.testing.assert_array_equal(part.labels, np.where(keep, full.labels, -1))
+        np.testing.assert_array_equal(part.distance, np.where(keep, full.distance, np.inf))
+        inside = part.flat_labels >= 0
+        np.testing.assert_array_equal(part.flat_first_waypoint[:, inside], full.flat_first_waypoint[:, inside])
+
+
+@pytest.mark.parametrize("method", ["dijkstra", "fmm"])
+def test_uncovered_mass_and_cost_h_r(method):
+    """H_r = sum over the limited cells of d^2 phi + r^2 x (mass beyond every ball), from
+    plain numpy sums over the unlimited partition."""
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    phi = gridcov.density.gaussian_mixture(grid, [[4.0, 3.0], [15.0, 9.0]], sigma=2.0, baseline=0.2)
+    sites = gridcov.start_positions(grid, 10, "random", seed=2)
+    full = geodesic_voronoi(grid, sites, method=method, density=phi)
+    r = 1.5
+    part = geodesic_voronoi(grid, sites, method=method, density=phi, radius=r)
+    a = grid.cell_area
+    inside = full.distance <= r
+    outside = np.isfinite(full.distance) & ~inside
+    assert part.uncovered_area == pytest.approx(outside.sum() * a, rel=1e-12)
+    assert part.uncovered_mass == pytest.approx(phi[outside].sum() * a, rel=1e-9)
+    expected = (full.distance[inside] ** 2 * phi[inside]).sum() * a + r * r * phi[outside].sum() * a
+    assert part.cost == pytest.approx(expected, rel=1e-9)
+    assert part.area.sum() + part.uncovered_area == pytest.approx(full.area.sum(), rel=1e-12)
+    # a radius beyond the map's reach is the plain partition, with H_r = H
+    wide = geodesic_voronoi(grid, sites, method=method, density=phi, radius=1e4)
+    np.testing.assert_array_equal(wide.labels, full.labels)
+    assert wide.uncovered_mass == 0 and wide.cost == pytest.approx(full.cost, rel=1e-12)
+
+
+def test_unreachable_is_not_uncovered():
+    """A free component holding no site is unreachable, not uncovered."""
+    free = np.ones((40, 60), bool)
+    free[:, 30] = False
+    grid = GridMap(free, 0.1)
+    part = geodesic_voronoi(grid, [[0.5, 2.0]], radius=0.8)
+    assert part.unreachable_cells == 40 * 29
+    assert part.uncovered_cells == 40 * 30 - int((part.labels >= 0).sum())
+    assert "uncovered" in repr(part) and "radius 0.8 m" in repr(part)
+
+
+def test_two_core_split_with_a_cutoff():
+    """The split Dijkstra (two halves, joined exactly) with fronts stopped at r."""
+    grid = synthetic.office(30.0, 30.0, 0.05)      # 600 x 600: split on two cores
+    sites = gridcov.start_positions(grid, 40, "random", seed=3)
+    saved = gridcov.config.SPLIT_MIN_CELLS
+    try:
+        gridcov.config.SPLIT_MIN_CELLS = 1 << 62
+        one = geodesic_voronoi(grid, sites, radius=2.3)
+        gridcov.config.SPLIT_MIN_CELLS = 0
+        two = geodesic_voronoi(grid, sites, radius=2.3)
+    finally:
+        gridcov.config.SPLIT_MIN_CELLS = saved
+    np.testing.assert_array_equal(one.labels, two.labels)
+    np.testing.assert_array_equal(one.distance, two.distance)
+
+
+@pytest.mark.parametrize("radius,text", [
+    (0, "radius: expected a number > 0 in metres (inf: no limit), got 0"),
+    (-1.0, "radius: expected a number > 0 in metres (inf: no limit), got -1.0"),
+    (float("nan"), "radius: expected a number > 0 in metres (inf: no limit), got nan"),
+    ("2", "radius: expected a number > 0 in metres or one per robot, got '2'"),
+    ([1.0, 2.0, 3.0], "radius: expected one radius per robot (2), got 3"),
+    ([1.0, -2.0], "radius: expected radii > 0 in metres, got -2.0"),
+    ([1.0, float("nan")], "radius: expected radii > 0 in metres, got nan"),
+    ([1.0, float("inf")], "radius: expected finite radii per robot"),
+])
+def test_bad_radius(radius, text):
+    grid = synthetic.empty_square(4.0, 0.1)
+    with pytest.raises(InputError, match=re.escape(text)):
+        geodesic_voronoi(grid, [[1.0, 1.0], [3.0, 3.0]], radius=radius)

@@ -33,7 +33,7 @@ from typing import Iterator
 import numpy as np
 
 from ._kernels.common import padded_state
-from ._validate import choice, finite_real, positive_int, positive_number, readonly
+from ._validate import choice, finite_real, positive_int, positive_number, radii, readonly
 from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, balanced_from, check_capacity, check_speeds
 from .choices import CENTROID_LAWS, FEEDFORWARDS, METHODS, START_MODES
 from .density import as_density
@@ -164,7 +164,7 @@ class Coverage:
                  order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
                  capacity=None, balance_tol: float = DEFAULT_TOL,
                  balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
-                 start_time: float = 0.0):
+                 start_time: float = 0.0, radius=None):
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
         self.grid = grid
@@ -201,6 +201,7 @@ class Coverage:
             self._weights = readonly(self.balancer.weights.copy())
         self.feedforward = None if feedforward is None else choice(feedforward, "feedforward", FEEDFORWARDS)
         self._positions = positions
+        self.radius = radii(radius, "radius", len(positions))
         self._state = padded_state(grid.free)
         self._partition: Partition | None = None
         self._free_paths: FreePaths | None = None
@@ -209,10 +210,11 @@ class Coverage:
         # computation gives, and weighted cells are always computed afresh. Fast
         # marching and the any-angle engine start from the exact positions and compute
         # afresh: a robot's move changes the value of every corner its paths bend at, and
-        # which cells that reaches is known only once the flood has run.
+        # which cells that reaches is known only once the flood has run. Range-limited
+        # fronts stop at r, which is cheaper than any update.
         self._incremental = (IncrementalPartition(grid, density=self._static_density)
                              if incremental and self.method == "dijkstra" and self.centroid == "projected"
-                             and self.feedforward is None else None)
+                             and self.feedforward is None and self.radius is None else None)
         self.index = 0
         self.last_record: RunRecord | None = None
 
@@ -262,7 +264,8 @@ class Coverage:
             return part
         return geodesic_voronoi(self.grid, self._positions, method=self.method, density=self.density,
                                 order=self.order, weights=None if plain else weights, kind=self.kind,
-                                first_waypoints=self.centroid == "geodesic" or self.feedforward is not None)
+                                first_waypoints=self.centroid == "geodesic" or self.feedforward is not None,
+                                radius=self.radius)
 
     def goals(self, partition: Partition | None = None) -> np.ndarray:
         """(N, 2) goals at the current positions: centroids kept in each robot's own cell
@@ -363,7 +366,7 @@ class Coverage:
         out = {"method": self.method, "centroid": self.centroid,
                "max_speed": self.max_speed.tolist() if isinstance(self.max_speed, np.ndarray) else self.max_speed,
                "dt": self.dt, "tol": self.tol, "patience": self.patience, "order": self.order,
-               "robots": len(self._positions),
+               "robots": len(self._positions), "radius": radius_setting(self.radius),
                "sensing": None if self.sensing is None else {
                    "radius": self.sensing.radius, "falloff": self.sensing.falloff,
                    "scale": self.sensing.scale}}
@@ -384,7 +387,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
           robots: int | None = None, seed=0, order: int = 2, incremental: bool = True, weights=None,
           kind: str = "power", capacity=None, balance_tol: float = DEFAULT_TOL,
           balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
-          start_time: float = 0.0) -> CoverageRun:
+          start_time: float = 0.0, radius=None) -> CoverageRun:
     """Run Lloyd's algorithm with robot motion from ``start`` until the team settles.
 
     Parameters
@@ -431,6 +434,12 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     feedforward, start_time : {"tvd-d1", "dcdt"}, float
         A moving density: anticipate the centroids (see :mod:`gridcov.tracking`); the
         time of step 0.
+    radius : float or (N,) array_like, optional
+        Range-limited coverage (Cortés, Martínez and Bullo 2005): each robot's cell is
+        the part of its geodesic cell within ``radius`` metres of it, its goal that
+        cell's centroid, and the cost H_r (see :attr:`Partition.cost`), which discrete
+        Lloyd decreases. A robot needs only the robots within 2r to find its cell.
+        One radius for all, or one per robot. None or inf: no limit.
 
     Returns
     -------
@@ -443,8 +452,15 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
                     max_speed=max_speed, dt=dt, tol=tol, patience=patience, sensing=sensing,
                     order=order, incremental=incremental, weights=weights, kind=kind, capacity=capacity,
                     balance_tol=balance_tol, balance_iterations=balance_iterations, feedforward=feedforward,
-                    start_time=start_time)
+                    start_time=start_time, radius=radius)
     return team.run(iterations)
+
+
+def radius_setting(site_radius):
+    """A run's radius setting: None, one number, or the per-robot list."""
+    if site_radius is None:
+        return None
+    return float(site_radius[0]) if (site_radius == site_radius[0]).all() else [float(r) for r in site_radius]
 
 
 __all__ = ["Coverage", "CoverageRun", "Step", "Sensing", "StopRule", "Trajectory", "lloyd", "start_positions",

@@ -81,6 +81,7 @@ class RobotsSpec:
     cells: str = "plain"               # "power" or "multiplicative": weighted cells
     balance: bool = False              # adapt the weights so mass shares follow capacities
     balance_tol: float = 0.01
+    radius: float | tuple | None = None     # range-limited cells, metres (None: no limit)
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Callable]]] = {
                               "mode": one_of(PATH_MODES), "frames": paths_list, "times": increasing_times}),
     "robots": (RobotsSpec, {"count": integer(1), "start": start, "seed": integer(0), "snap": boolean,
                             "team": team_table, "cells": one_of(CELLS), "balance": boolean,
-                            "balance_tol": number()}),
+                            "balance_tol": number(), "radius": positive_numbers}),
     "motion": (MotionSpec, {"method": one_of(METHODS), "centroid": one_of(CENTROID_LAWS),
                             "max_speed": max_speed, "dt": number(), "iterations": integer(0),
                             "tol": number(allow_equal=True), "patience": integer(1),
@@ -285,6 +286,9 @@ class Scenario:
             raise ScenarioError(f"{source}: [robots] count: {r.count} robots but start lists "
                                 f"{len(r.start)} positions")
         check_team(self, source)
+        if isinstance(r.radius, tuple) and len(r.radius) != r.count:
+            raise ScenarioError(f"{source}: [robots] radius: expected one radius per robot ({r.count}), "
+                                f"got {len(r.radius)}")
         for t in self.output.snapshots:
             steps = t / self.motion.dt
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):

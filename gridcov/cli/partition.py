@@ -16,7 +16,7 @@ from .._atomic import atomic_path, refuse_existing
 from ..choices import METHODS
 from ..errors import InputError, describe
 from ..partition import geodesic_voronoi
-from .options import map_argument, map_options, open_map, overwrite_option
+from .options import checked, map_argument, map_options, open_map, overwrite_option
 
 
 def read_sites(path) -> np.ndarray:
@@ -107,6 +107,8 @@ def _density(ctx, param, value):
                    "with the map's aspect ratio.")
 @click.option("--density-resize", is_flag=True, help="Stretch a --density image of another aspect ratio onto the map.")
 @click.option("--snap", is_flag=True, help="Move sites on obstacles or off the map to the nearest free cell.")
+@click.option("--radius", type=float, callback=checked("robots", "radius"), metavar="M",
+              help="Range-limited cells: only what lies within M metres of a site (default: no limit).")
 @click.option("--out", "-o", "out", type=click.Path(file_okay=False), default=None,
               help="Folder for partition.png and partition.npz (default: runs/NAME_partition, beside "
                    "gridcov run's runs/NAME).")
@@ -114,7 +116,7 @@ def _density(ctx, param, value):
 @click.option("--numbers/--no-numbers", default=None, help="Site numbers on the picture (default: up to 40 sites).")
 @overwrite_option
 @map_options
-def partition(map_path, sites_path, method, density, density_resize, snap, out, dpi, numbers, overwrite,
+def partition(map_path, sites_path, method, density, density_resize, snap, radius, out, dpi, numbers, overwrite,
               **map_kwargs):
     """Partition MAP among the sites in FILE along free paths and write partition.png (cells
     in colours, sites as dots with their numbers, centroids as plus signs, a legend) and
@@ -140,11 +142,12 @@ def partition(map_path, sites_path, method, density, density_resize, snap, out, 
     sites = read_sites(sites_path)
     phi = None if density is None else densities.from_image(grid, density,
                                                               resize=True if density_resize else "aspect")
-    part = geodesic_voronoi(grid, sites, method=method, density=phi, snap=snap)
+    part = geodesic_voronoi(grid, sites, method=method, density=phi, snap=snap, radius=radius)
     renderer = FrameRenderer(grid, part.n_sites, density=phi, numbers=numbers, long_side_px=round(6 * dpi), dpi=dpi,
                              marks=("robot", "goal"))
     picture = renderer.draw(part.labels, neighbors=part.neighbors, positions=part.sites, goals=part.centroids,
-                            title=f"{map_name(map_path)}: {part.n_sites} sites, {method}, H = {part.cost:.4g}")
+                            title=f"{map_name(map_path)}: {part.n_sites} sites, {method}, "
+                                  f"H{'_r' if radius else ''} = {part.cost:.4g}")
     buf = io.BytesIO()
     np.savez_compressed(buf, labels=part.labels, distance=part.distance, sites=part.sites,
                         site_cells=part.site_cells, area=part.area, mass=part.mass,
@@ -153,5 +156,6 @@ def partition(map_path, sites_path, method, density, density_resize, snap, out, 
     save_png(picture, targets[0], overwrite=overwrite)
     with atomic_path(targets[1], overwrite=overwrite) as tmp:
         tmp.write_bytes(buf.getvalue())
-    click.echo(f"{targets[0]}, {targets[1]}: {part.n_sites} cells, H = {part.cost:.6g}, "
-               f"unreachable {100 * part.unreachable_fraction:.1f} % of free cells")
+    limited = "" if radius is None else f", beyond {radius:g} m of every site {part.uncovered_area:.4g} m^2"
+    click.echo(f"{targets[0]}, {targets[1]}: {part.n_sites} cells, H{'_r' if radius else ''} = {part.cost:.6g}, "
+               f"unreachable {100 * part.unreachable_fraction:.1f} % of free cells{limited}")

@@ -24,7 +24,7 @@ OVERRIDES = {
     "centroid": "motion.centroid", "max_speed": "motion.max_speed", "dt": "motion.dt",
     "iterations": "motion.iterations", "tol": "motion.tol", "sensing_radius": "sensing.radius",
     "snapshots": "output.snapshots", "animation": "output.animation", "fps": "output.fps", "dpi": "output.dpi",
-    "numbers": "output.numbers",
+    "numbers": "output.numbers", "radius": "robots.radius",
 }
 
 
@@ -81,6 +81,9 @@ def _starts(ctx, param, value):
               help="Most steps (default 300).")
 @click.option("--tol", type=float, callback=checked("motion", "tol"),
               help="Settled when no robot moves more than this, metres (default 0.01).")
+@click.option("--radius", type=float, callback=checked("robots", "radius"), metavar="M",
+              help="Range-limited cells: each robot covers only what lies within M metres of it "
+                   "(default: no limit).")
 @click.option("--density", callback=_density, metavar="uniform|IMAGE",
               help="Uniform, or an image over the map's extent with the map's aspect ratio (brighter is "
                    "denser); Gaussians in a scenario.")

@@ -266,6 +266,8 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
         if run.targets is not None:
             summary.update(targets=run.targets, balanced_step=run.balanced_step,
                            balance_error=float(np.abs(run.shares[-1] / run.targets - 1).max()))
+    if final.radius is not None:     # range-limited cells: final_cost is H_r
+        summary.update(final_uncovered_area_m2=final.uncovered_area, final_uncovered_mass=final.uncovered_mass)
     summary["timings"].update({
         "steps_s": float(step_times.sum()), "step_median_s": float(np.median(step_times)) if len(step_times) else 0.0,
         "write_s": write_s, "render_s": sum(drawn["timings"].values()), "render_wait_s": drawn["wait_s"],

@@ -192,3 +192,10 @@ def radii(value, name: str, n: int) -> np.ndarray | None:
     if np.isinf(arr).any():
         raise InputError(f"{name}: expected finite radii per robot (inf only for all of them), got some inf")
     return arr
+
+
+def radius_setting(site_radius):
+    """How a run records radii: None, one number, or the per-robot list."""
+    if site_radius is None:
+        return None
+    return float(site_radius[0]) if (site_radius == site_radius[0]).all() else [float(r) for r in site_radius]

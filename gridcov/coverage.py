@@ -33,7 +33,7 @@ from typing import Iterator
 import numpy as np
 
 from ._kernels.common import padded_state
-from ._validate import choice, finite_real, positive_int, positive_number, radii, readonly
+from ._validate import choice, finite_real, positive_int, positive_number, radii, radius_setting, readonly
 from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, balanced_from, check_capacity, check_speeds
 from .choices import CENTROID_LAWS, FEEDFORWARDS, METHODS, START_MODES
 from .density import as_density
@@ -454,13 +454,6 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
                     balance_tol=balance_tol, balance_iterations=balance_iterations, feedforward=feedforward,
                     start_time=start_time, radius=radius)
     return team.run(iterations)
-
-
-def radius_setting(site_radius):
-    """A run's radius setting: None, one number, or the per-robot list."""
-    if site_radius is None:
-        return None
-    return float(site_radius[0]) if (site_radius == site_radius[0]).all() else [float(r) for r in site_radius]
 
 
 __all__ = ["Coverage", "CoverageRun", "Step", "Sensing", "StopRule", "Trajectory", "lloyd", "start_positions",

@@ -33,6 +33,14 @@ own a cell of C either: a shortest path from the robot to such a cell must first
 the cell of a neighbour, and that neighbour beats the robot from there on. So C is then
 exactly the centralized cell, distances included, and centroid, goal and motion (the same
 functions as the centralized controller, summed in its chunk order) agree to the bit.
+
+With a cell radius r (range-limited cells, V_i ∩ B(p_i, r)) no certificate is needed:
+the window is the square of 2r around the robot and the fronts stop at r. A site that
+beats the robot somewhere in its ball is within r of that point along a path whose cells
+are all within r of it, so site and path lie within 2r of the robot (a grid path never
+gains more than one row or column per cell of length): with every robot within 2r
+known, which a radio range of 2r gives, the window's cell is the centralized one to the
+bit. The window and the work follow the ball, not the map.
 """
 
 from __future__ import annotations
@@ -87,7 +95,8 @@ class RobotAgent:
     """One robot. Talks only through :meth:`phase`: delivered messages in, messages out."""
 
     def __init__(self, robot_id: int, position, grid, knowledge, settings: AgentSettings, *,
-                 sensor=None, state: np.ndarray | None = None, record: bool = False):
+                 sensor=None, state: np.ndarray | None = None, record: bool = False,
+                 radius: float | None = None):
         self.id = int(robot_id)
         self.position = np.array(position, dtype=np.float64)
         self.grid = grid
@@ -98,6 +107,9 @@ class RobotAgent:
         self._shift = dijkstra.fixed_point_shift(grid.free_count)
         self._one = np.int64(1) << self._shift
         self._diagonal = np.int64(round(SQRT2 * 2.0 ** self._shift))
+        self.radius = radius            # cell radius in metres (range-limited cells), or None
+        self._limit = dijkstra.UNREACHED if radius is None else dijkstra.cutoff(radius, grid.resolution,
+                                                                                  self._shift)
         self.neighbours: dict[int, Neighbour] = {}
         self.prev_cell: Region | None = None
         self._prev_radius_cells: float | None = None
@@ -142,7 +154,7 @@ class RobotAgent:
             self._merge_handovers(t)
             goal, new, moved = self._goal_and_move()
             self.prev_cell = self._cell.region
-            self._prev_radius_cells = self._radius_cells(self._cell)
+            self._prev_radius_cells = None if self.radius is not None else self._radius_cells(self._cell)
             self.position = new
             info = {"position": new, "goal": goal, "moved": moved, "compute_s": time.perf_counter() - c0}
             if self.sensor is not None:
@@ -184,6 +196,8 @@ class RobotAgent:
                 self._use(t, 1, "position", int(j), n.delivery, (float(n.position[0]), float(n.position[1])))
         cells = grid.world_to_cell(positions)
         mine = int(np.flatnonzero(ids == self.id)[0])
+        if self.radius is not None:
+            return self._ball_cell(cells, mine, grid.world_to_grid(positions))
         r, c = cells[mine]
         if self.prev_cell is None:
             box = [r, r, c, c]
@@ -222,6 +236,26 @@ class RobotAgent:
         dijkstra.finalize_distance(dist, labels, grid.resolution, self._shift, 0, len(dist))
         return _Cell(labels, dist.view(np.float64), waypoints, site_rc_all[seeds], r0, c0, free.shape, me,
                      region, attempts)
+
+    def _ball_cell(self, cells: np.ndarray, mine: int, site_rc_all: np.ndarray) -> _Cell:
+        """The robot's range-limited cell, on the window of 2r around it (see the module
+        docstring), from the known sites in that window."""
+        grid = self.grid
+        h_map, w_map = grid.shape
+        reach = int(math.floor(2.0 * self.radius / grid.resolution)) + 1
+        r, c = cells[mine]
+        r0, r1 = max(0, r - reach), min(h_map, r + reach + 1)
+        c0, c1 = max(0, c - reach), min(w_map, c + reach + 1)
+        inside = (cells[:, 0] >= r0) & (cells[:, 0] < r1) & (cells[:, 1] >= c0) & (cells[:, 1] < c1)
+        seeds = np.flatnonzero(inside)
+        free = np.ascontiguousarray(grid.free[r0:r1, c0:c1])
+        labels, dist, waypoints = grow_cells(free, cells[seeds] - [r0, c0], site_rc_all[seeds], self._shift,
+                                             self.settings.centroid == "geodesic", r0, c0, limit=self._limit)
+        me = int(np.flatnonzero(seeds == mine)[0])
+        dijkstra.finalize_distance(dist, labels, grid.resolution, self._shift, 0, len(dist))
+        region = self._region_of(labels, free.shape, r0, c0, me)
+        return _Cell(labels, dist.view(np.float64), waypoints, site_rc_all[seeds], r0, c0, free.shape, me,
+                     region, 1)
 
     @staticmethod
     def _region_of(labels, shape, r0, c0, me):

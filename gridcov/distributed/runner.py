@@ -12,17 +12,18 @@ from __future__ import annotations
 import math
 import numbers
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._kernels.common import padded_state
-from .._validate import choice, fraction, positive_int, positive_number, readonly
+from .._validate import choice, fraction, positive_int, positive_number, radii, radius_setting, readonly
 from ..choices import CENTROID_LAWS
 from ..starts import resolve_start
 from ..stepping import RunRecord, Step, StopRule, Trajectory, iter_steps
 from ..density import as_density
-from ..errors import InputError, describe
+from ..errors import GridcovWarning, InputError, describe
 from ..grid import GridMap
 from ..partition import Partition, geodesic_voronoi
 from . import messages as msg
@@ -155,7 +156,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         comm_range: float = math.inf, link: str = "euclidean", delay=0, loss: float = 0.0,
         knowledge: str = "known", sensing_radius: float | None = None, prior: float | None = None,
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
-        processes: bool = False, record: bool = False, min_margin: int = 8) -> DistributedRun:
+        processes: bool = False, record: bool = False, min_margin: int = 8, radius=None) -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -178,7 +179,9 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         Robots that fail (go silent and stop) at the start of a step.
     timeout : int, optional
         A robot forgets a neighbour whose newest news is more than ``timeout`` steps old
-        (default: the longest delay + 3; 0 keeps only what was heard this step).
+        (0 keeps only what was heard this step). Default: 0 on a perfect radio (no delay,
+        no loss), where a robot not heard this step is out of range and its last position
+        could only make a cell wrong; else the longest delay + 3.
     processes : bool
         Run every robot in its own operating-system process (multiprocessing, spawn),
         exchanging the same bytes through queues; results equal the in-process run.
@@ -187,6 +190,15 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         :func:`verify_provenance` and tests; memory grows with the run).
     min_margin : int
         Cells of window, at least, around a robot's previous cell.
+    radius : float or (N,) array_like, optional
+        Range-limited cells, as :func:`gridcov.lloyd`'s ``radius``: a robot computes its
+        cell V_i ∩ B(p_i, r) on a window of 2r around it. With ``comm_range`` >= 2r
+        (Euclidean links) every robot hears every robot that competes for its ball, so
+        cells and trajectories equal ``gridcov.lloyd(radius=r)`` to the bit (grid
+        distances run from cell centres: 2r plus a cell diagonal, ``exact_range``); with
+        less, or with line-of-sight links (a robot behind a wall can compete for a cell
+        within 2r along free paths), a warning says that exactness is lost, and
+        ``overlap_fraction`` measures it.
 
     Returns
     -------
@@ -218,23 +230,37 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     if prior is not None:
         prior = positive_number(prior, "prior", allow_zero=True)
     faults = _faults(faults, n)
-    timeout = delay_range[1] + 3 if timeout is None else positive_int(timeout, "timeout", allow_zero=True)
+    if timeout is None:   # on a perfect radio a robot not heard this step is out of range: forget it
+        timeout = 0 if delay_range == (0, 0) and loss == 0 else delay_range[1] + 3
+    else:
+        timeout = positive_int(timeout, "timeout", allow_zero=True)
     if timeout < delay_range[1]:
         raise InputError(f"timeout: expected at least the longest delay ({delay_range[1]} steps), got {timeout}")
     min_margin = positive_int(min_margin, "min_margin")
+    site_radius = radii(radius, "radius", n)
+    if site_radius is not None and comm_range < exact_range(grid, site_radius):
+        warnings.warn(f"comm_range: {comm_range:g} m is less than {exact_range(grid, site_radius):.4g} m (twice the "
+                      f"cell radius, plus a cell diagonal: grid distances run from cell centres), the range at "
+                      f"which every robot hears all that compete for its cell: cells are no longer exact and "
+                      f"can overlap (see overlap_fraction)", GridcovWarning, stacklevel=2)
+    elif site_radius is not None and link == "line_of_sight":
+        warnings.warn("link: a robot out of sight behind a wall can still compete for a cell within 2r along "
+                      "free paths, and line-of-sight links do not hear it: cells are not guaranteed exact "
+                      "(see overlap_fraction)", GridcovWarning, stacklevel=2)
 
     settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin)
     state = padded_state(grid.free)
     specs = [{"robot_id": i, "position": pos[i], "grid": grid, "knowledge": knowledge, "phi": phi,
               "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
-              "state": None if processes else state} for i in range(n)]
+              "state": None if processes else state,
+              "radius": None if site_radius is None else float(site_radius[i])} for i in range(n)]
     medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
                     keep_log=record)
     team = ProcessTeam(specs) if processes else InProcessTeam(specs)
     t_start = time.perf_counter()
     try:
         out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
-                        record)
+                        record, site_radius)
         provenance = team.finish() if record else None
     finally:
         team.close()
@@ -246,8 +272,15 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                   "comm_range": comm_range, "link": link, "delay": delay_range, "loss": loss,
                   "knowledge": knowledge, "sensing_radius": sensing_radius, "prior": prior,
                   "faults": dict(faults), "timeout": timeout, "robots": n, "seed": seed,
-                  "processes": processes, "min_margin": min_margin},
+                  "processes": processes, "min_margin": min_margin, "radius": radius_setting(site_radius)},
         **out)
+
+
+def exact_range(grid: GridMap, site_radius) -> float:
+    """The radio range (Euclidean) at which range-limited cells are exact: 2r for the
+    largest radius r, plus a cell's diagonal, since a robot stands up to half a diagonal
+    from the centre of its cell, where its grid distances start."""
+    return 2.0 * float(np.max(site_radius)) + math.sqrt(2.0) * grid.resolution
 
 
 class ObservedTeam:
@@ -256,7 +289,7 @@ class ObservedTeam:
     observer (never shown to a robot), runs the four phases through the medium and moves
     the robots where they moved themselves."""
 
-    def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool):
+    def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None):
         self.grid = grid
         self.team = team
         self.medium = medium
@@ -265,12 +298,15 @@ class ObservedTeam:
         self.faults = faults
         self.record_cells = record_cells
         self.alive = np.ones(len(positions), dtype=bool)
+        self.radius = radius
         self.index = 0
         self.observer_s = 0.0
 
     def _observe(self):
         t0 = time.perf_counter()
-        part = geodesic_voronoi(self.grid, self.positions[np.flatnonzero(self.alive)], density=self.phi)
+        live = np.flatnonzero(self.alive)
+        part = geodesic_voronoi(self.grid, self.positions[live], density=self.phi,
+                                radius=None if self.radius is None else self.radius[live])
         self.observer_s += time.perf_counter() - t0
         return part
 
@@ -324,9 +360,10 @@ class ObservedTeam:
                     paths=(), partition=part, cost=part.cost, extras=extras)
 
 
-def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record):
+def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
+              radius=None):
     n = len(pos)
-    world = ObservedTeam(grid, team, medium, pos, phi, faults, record)
+    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
     rule = StopRule(tol, patience, pos, hold=settle_from)

@@ -32,7 +32,7 @@ def build_agent(spec: dict) -> RobotAgent:
         knowledge = SensedDensity(grid.shape, spec["prior"])
         sensor = Sensor(grid, spec["phi"], spec["sensing_radius"])
     return RobotAgent(spec["robot_id"], spec["position"], grid, knowledge, spec["settings"], sensor=sensor,
-                      state=spec.get("state"), record=spec["record"])
+                      state=spec.get("state"), record=spec["record"], radius=spec.get("radius"))
 
 
 __all__ = ["InProcessTeam", "build_agent"]

@@ -1,0 +1,102 @@
+"""Distributed range-limited coverage against the centralized range-limited controller
+(itself held against scipy's Dijkstra in test_range_limited)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import gridcov
+from gridcov import GridcovWarning, distributed, geodesic_voronoi
+from gridcov.distributed.runner import exact_range
+
+from conftest import MAPS
+
+BUNDLED = ["paper_square.yaml", "u_passage.yaml", "office.yaml", "maze.yaml", "ros/aws_small_house/map.yaml",
+           "ros/nav2_warehouse/warehouse.yaml", "ros/turtlebot3_world/map.yaml",
+           "ros/willow_2010/willow-2010-02-18-0.10.yaml", "slam/intel.yaml", "movingai/64room_000.map",
+           "movingai/den001d.map", "movingai/maze512-1-0.map"]
+
+
+def bundled_maps():
+    found = sorted(str(p.relative_to(MAPS)) for p in MAPS.rglob("*") if p.suffix in (".yaml", ".map"))
+    assert found == sorted(BUNDLED)       # a map added to maps/ is added here too
+    return BUNDLED
+
+
+@pytest.mark.parametrize("name", bundled_maps())
+def test_at_twice_the_radius_every_bundled_map_runs_as_centralized(name):
+    """Radio range 2r (plus a cell diagonal): trajectories, costs and goals equal
+    lloyd(radius=r) to the bit and no cell is claimed twice at any step."""
+    grid = gridcov.load_map(MAPS / name).largest_component()
+    start = gridcov.start_positions(grid, 12, "random", seed=3)
+    kw = dict(radius=1.5, iterations=12, max_speed=0.5)
+    central = gridcov.lloyd(grid, start, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GridcovWarning)      # no warning at the exact range
+        team = distributed.run(grid, start, comm_range=exact_range(grid, 1.5), **kw)
+    np.testing.assert_array_equal(team.positions, central.positions)
+    np.testing.assert_array_equal(team.costs, central.costs)
+    np.testing.assert_array_equal(team.goals, central.goals)
+    assert (team.overlap_fraction == 0).all() and (team.mismatch_fraction == 0).all()
+    assert team.settings["radius"] == 1.5
+
+
+@pytest.mark.parametrize("name,centroid,speed", [("office.yaml", "geodesic", 0.5), ("maze.yaml", "geodesic", None),
+                                                 ("u_passage.yaml", "projected", None)])
+def test_every_robots_cell_is_its_limited_cell(name, centroid, speed):
+    """Each robot's claimed cell and its distances are those of the centralized limited
+    partition at every step, and its window is the square of 2r around it."""
+    grid = gridcov.load_map(MAPS / name)
+    phi = gridcov.density.gaussian_mixture(grid, [[3.0, 3.0]], sigma=2.0, baseline=0.1)
+    start = gridcov.start_positions(grid, 9, "random", seed=3)
+    r = 1.2
+    kw = dict(density=phi, radius=r, iterations=15, centroid=centroid, max_speed=speed)
+    central = gridcov.lloyd(grid, start, **kw)
+    team = distributed.run(grid, start, comm_range=exact_range(grid, r), record=True, **kw)
+    np.testing.assert_array_equal(team.positions, central.positions)
+    side = 2 * (int(2 * r / grid.resolution) + 1) + 1
+    assert team.window_cells.max() <= side * side
+    for t, cells in enumerate(team.cells):
+        part = geodesic_voronoi(grid, central.positions[t], density=phi, radius=r)
+        for i, (region, distances) in enumerate(cells):
+            np.testing.assert_array_equal(region.cells(), np.argwhere(part.labels == i))
+            np.testing.assert_array_equal(distances, part.distance[part.labels == i])
+
+
+def test_windows_follow_the_ball_not_the_map():
+    """The same team and radius in the middle of a map four times as large: the same
+    windows, the same work, the same moves."""
+    small = gridcov.synthetic.empty_square(12.0, 0.05)
+    large = gridcov.synthetic.empty_square(24.0, 0.05)
+    start = gridcov.start_positions(small, 8, "random", seed=1) * 0.3 + 4.2     # within [4.2, 7.8]
+    a = distributed.run(small, start, radius=1.0, comm_range=exact_range(small, 1.0), iterations=4)
+    b = distributed.run(large, start + 6.0, radius=1.0, comm_range=exact_range(large, 1.0), iterations=4)
+    np.testing.assert_array_equal(a.window_cells, b.window_cells)
+    np.testing.assert_allclose(b.positions - 6.0, a.positions, atol=1e-12)
+    assert (a.window_cells == 83 * 83).all()
+
+
+def test_short_range_warns_once_and_overlap_is_measured():
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    start = gridcov.start_positions(grid, 12, "random", seed=3)
+    with pytest.warns(GridcovWarning) as caught:
+        run = distributed.run(grid, start, radius=2.0, comm_range=2.5, iterations=20)
+    assert len(caught) == 1
+    assert "comm_range: 2.5 m is less than 4.071 m" in str(caught[0].message)
+    assert "no longer exact" in str(caught[0].message)
+    assert run.overlap_fraction.max() > 0.01           # measured: 0.067
+    exact = distributed.run(grid, start, radius=2.0, comm_range=exact_range(grid, 2.0), iterations=20)
+    assert (exact.overlap_fraction == 0).all()
+
+
+def test_line_of_sight_hides_competitors_behind_walls():
+    """A robot behind a wall can be within 2r along free paths: line-of-sight links at
+    2r are not enough on a maze (one warning; overlap measured)."""
+    grid = gridcov.load_map(MAPS / "maze.yaml")
+    start = gridcov.start_positions(grid, 12, "random", seed=3)
+    with pytest.warns(GridcovWarning, match="line-of-sight links do not hear it") as caught:
+        run = distributed.run(grid, start, radius=1.5, comm_range=exact_range(grid, 1.5), link="line_of_sight",
+                              iterations=12, max_speed=0.5)
+    assert len(caught) == 1
+    assert run.overlap_fraction.max() > 0.05           # measured: 0.198

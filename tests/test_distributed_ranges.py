@@ -100,3 +100,95 @@ def test_line_of_sight_hides_competitors_behind_walls():
                               iterations=12, max_speed=0.5)
     assert len(caught) == 1
     assert run.overlap_fraction.max() > 0.05           # measured: 0.198
+
+
+# -- relaying positions (hops) -------------------------------------------------------------
+
+def connecting_range(positions) -> float:
+    """The shortest radio range under which the robots' graph is connected at every
+    state of a run: the longest edge of each state's minimum spanning tree (scipy)."""
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    return max(float(minimum_spanning_tree(np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1))).max())
+               for p in positions)
+
+
+@pytest.mark.parametrize("name,speed", [("office.yaml", 1.0), ("maze.yaml", None)])
+def test_relaying_as_far_as_the_network_reaches_is_centralized_lloyd(name, speed):
+    """hops=None on a graph that stays connected: every robot knows every position, and
+    the run is gridcov.lloyd's to the bit, while hops=1 at that range is not."""
+    grid = gridcov.load_map(MAPS / name)
+    start = gridcov.start_positions(grid, 12, "random", seed=3)
+    central = gridcov.lloyd(grid, start, iterations=30, max_speed=speed)
+    reach = connecting_range(central.positions) * (1 + 1e-9)
+    flood = distributed.run(grid, start, iterations=30, max_speed=speed, comm_range=reach, hops=None, record=True)
+    np.testing.assert_array_equal(flood.positions, central.positions)
+    np.testing.assert_array_equal(flood.costs, central.costs)
+    assert distributed.verify_provenance(flood) == []
+    assert (flood.overlap_fraction == 0).all()
+    direct = distributed.run(grid, start, iterations=30, max_speed=speed, comm_range=reach)
+    assert not np.array_equal(direct.positions, central.positions)
+    assert direct.overlap_fraction.max() > 0
+
+
+def test_k_hops_reach_k_robots_down_a_chain():
+    """Robots 1 m apart in a row, radio range 1.5 m: with hops=k the first robot uses
+    the positions of the k robots after it (k - 1 of them relayed), stamped with step 0."""
+    grid = gridcov.synthetic.empty_square(10.0, 0.1)
+    start = np.column_stack([np.arange(8) + 1.05, np.full(8, 5.05)])
+    for hops, expected in ((1, {1}), (2, {1, 2}), (4, {1, 2, 3, 4}), (None, set(range(1, 8)))):
+        run = distributed.run(grid, start, iterations=1, comm_range=1.5, hops=hops, record=True)
+        used = {r[3] if r[2] == "position" else r[5][0] for r in run.provenance[0] if r[0] == 0 and
+                "position" in r[2]}
+        assert used == expected, hops
+        assert distributed.verify_provenance(run) == []
+        assert run.settings["hops"] == hops
+
+
+def test_a_split_network_works_as_separate_teams():
+    """Two groups out of each other's range: while they stay apart, each moves exactly as
+    a centralized team of its own (hops=None: each knows its group, and only it)."""
+    grid = gridcov.synthetic.empty_square(16.0, 0.1)
+    rng = np.random.default_rng(2)
+    a = rng.uniform([1.0, 1.0], [3.0, 3.0], (4, 2))
+    b = rng.uniform([12.0, 12.0], [14.0, 14.0], (5, 2))
+    kw = dict(iterations=10, max_speed=0.3, tol=0.0)
+    team = distributed.run(grid, np.vstack([a, b]), comm_range=4.0, hops=None, **kw)
+    alone_a, alone_b = gridcov.lloyd(grid, a, **kw), gridcov.lloyd(grid, b, **kw)
+    apart = [np.hypot(*(p[:4, None] - p[None, 4:]).transpose(2, 0, 1)).min() > 4.0 for p in team.positions]
+    assert all(apart)                       # the groups never came within range
+    np.testing.assert_array_equal(team.positions[:, :4], alone_a.positions)
+    np.testing.assert_array_equal(team.positions[:, 4:], alone_b.positions)
+    assert team.overlap_fraction.min() > 0.9          # each group claims the whole map
+
+
+def test_relayed_positions_with_loss_and_delay_keep_their_step():
+    """With delays a relayed position arrives late; what a robot used is what was said,
+    sender and stamp included (the provenance check), and the run still works."""
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    start = gridcov.start_positions(grid, 10, "random", seed=4)
+    run = distributed.run(grid, start, iterations=15, max_speed=0.5, comm_range=4.0, hops=3, loss=0.2,
+                          delay=(0, 2), seed=1, record=True)
+    assert distributed.verify_provenance(run) == []
+    relayed = [r for records in run.provenance.values() for r in records if r[2] == "relayed position"]
+    assert relayed
+    stale = [d for d in run.deliveries.values() if d.sent[0] < d.delivered[0]]
+    assert stale and run.messages["lost"].sum() > 0
+
+
+def test_relay_in_processes_equals_in_process():
+    grid = gridcov.load_map(MAPS / "u_passage.yaml")
+    start = gridcov.start_positions(grid, 4, "random", seed=1)
+    kw = dict(iterations=6, max_speed=0.5, comm_range=3.0, hops=2, radius=1.0, delay=(0, 1), seed=2, record=True)
+    here = distributed.run(grid, start, **kw)
+    apart = distributed.run(grid, start, processes=True, **kw)
+    np.testing.assert_array_equal(apart.positions, here.positions)
+    assert apart.provenance == here.provenance
+
+
+@pytest.mark.parametrize("hops,shown", [(0, "0"), (-2, "-2"), (1.5, "1.5"), (True, "True"), ("2", "'2'")])
+def test_bad_hops(hops, shown):
+    grid = gridcov.synthetic.empty_square(4.0, 0.1)
+    with pytest.raises(gridcov.InputError) as caught:
+        distributed.run(grid, [[1.0, 1.0], [3.0, 3.0]], hops=hops)
+    assert str(caught.value) == f"hops: expected an integer >= 1, or None (as far as the network reaches), got {shown}"

@@ -5,7 +5,10 @@ positions, the step they were true at, and which message said so), the map, and 
 knows of the density. Each step runs the paper's Algorithm 1 inside Algorithm 2, in four
 phases separated by message delivery:
 
-0. share its position (POSITION);
+0. share its position (POSITION); with relaying (``hops`` k > 1, or None: as far as the
+   network reaches) further radio rounds follow, in each of which it forwards the
+   positions it newly heard, stamped with the step they were true at, to be heard again
+   by robots up to k hops away (RELAY); see :class:`gridcov.distributed.medium.PhasePlan`;
 1. compute its own cell from itself and its known neighbours, share it (CELL);
 2. for each neighbour j whose cell it heard: hand over R_ij = previous cell ∩ j's cell
    (HANDOVER: its mass, and in the sensed mode the density known there);
@@ -56,6 +59,7 @@ from .._kernels.common import SQRT2, padded_state
 from ..motion import geodesic_gradient, project_goals, walk
 from ..partition import cell_moments, centroids_from_moments, grow_cells
 from . import messages as msg
+from .medium import PhasePlan
 from .messages import Region, trimmed
 
 
@@ -66,6 +70,8 @@ class AgentSettings:
     dt: float = 1.0
     timeout: int = 3            # a neighbour whose news is older than this many steps is forgotten
     min_margin: int = 8         # cells of window around the previous cell, at least
+    hops: int | None = 1        # radio hops a position may travel (None: no limit)
+    relay_rounds: int = 1       # radio rounds of the position phase
 
 
 @dataclass
@@ -73,6 +79,8 @@ class Neighbour:
     position: np.ndarray
     step: int                   # the step at which the position was true
     delivery: int               # the delivery that told it
+    via: int = -1               # the robot that sent that delivery (the neighbour itself, unless relayed)
+    hops: int = 1               # radio hops the position took to get here
 
 
 @dataclass
@@ -111,6 +119,8 @@ class RobotAgent:
         self._limit = dijkstra.UNREACHED if radius is None else dijkstra.cutoff(radius, grid.resolution,
                                                                                   self._shift)
         self.neighbours: dict[int, Neighbour] = {}
+        self.plan = PhasePlan(settings.relay_rounds)
+        self._to_forward: dict[int, None] = {}      # robots whose position is news to pass on
         self.prev_cell: Region | None = None
         self._prev_radius_cells: float | None = None
         self._cell: _Cell | None = None
@@ -126,12 +136,15 @@ class RobotAgent:
         t0 = time.perf_counter()
         self._receive(t, k, inbox)
         out, info = [], {}
+        plan = self.plan
         if k == 0:
             self._forget(t)
             if self.sensor is not None:
                 self.knowledge.learn(*self.sensor.read(self.position))
             out.append((None, msg.position_message(self.id, t, self.position)))
-        elif k == 1:
+        elif plan.is_relay(k):
+            out = self._relay(t)
+        elif k == plan.cell:
             c0 = time.perf_counter()
             self._cell = self._compute_cell(t)
             cell = self._cell
@@ -147,7 +160,7 @@ class RobotAgent:
                     "attempts": cell.attempts, "compute_s": time.perf_counter() - c0}
             if self.record:
                 info["distance"] = self._cell_distances(cell)
-        elif k == 2:
+        elif k == plan.handover:
             out = self._handover(t)
         else:
             c0 = time.perf_counter()
@@ -168,13 +181,34 @@ class RobotAgent:
             if m.sender == self.id:
                 continue
             if m.position is not None:
-                known = self.neighbours.get(m.sender)
-                if known is None or m.step >= known.step:
-                    self.neighbours[m.sender] = Neighbour(np.array(m.position), m.step, delivery)
-            if m.kind == msg.CELL:
+                self._learn(m.sender, m.step, m.position, delivery, m.sender, 1)
+            if m.kind == msg.RELAY:
+                for j, step, xy, hops in m.entries:
+                    if j != self.id:
+                        self._learn(j, step, xy, delivery, m.sender, hops + 1)
+            elif m.kind == msg.CELL:
                 self._fresh_cells.append((m.sender, m.region, delivery))
             elif m.kind == msg.HANDOVER:
                 self._handovers.append((m.sender, m, delivery))
+
+    def _learn(self, j: int, step: int, xy, delivery: int, via: int, hops: int) -> None:
+        """Keep the newest position of robot j (the fewest hops among equally new ones);
+        news that may travel further is passed on in the next relay round."""
+        known = self.neighbours.get(j)
+        if known is None or step > known.step or (step == known.step and hops < known.hops):
+            self.neighbours[j] = Neighbour(np.array(xy, dtype=np.float64), step, delivery, via, hops)
+            limit = self.settings.hops
+            if limit is None or hops < limit:
+                self._to_forward[j] = None
+        elif step == known.step and via == j:     # the robot itself said it again (its CELL)
+            self.neighbours[j] = Neighbour(known.position, step, delivery, via, hops)
+
+    def _relay(self, t: int):
+        """Forward the positions newly heard (stamped with their step and hops)."""
+        fresh, self._to_forward = sorted(self._to_forward), {}
+        entries = [(j, self.neighbours[j].step, self.neighbours[j].position, self.neighbours[j].hops)
+                   for j in fresh if j in self.neighbours]
+        return [(None, msg.relay_message(self.id, t, entries))] if entries else []
 
     def _forget(self, t: int) -> None:
         for j in [j for j, n in self.neighbours.items() if t - n.step > self.settings.timeout]:
@@ -193,7 +227,11 @@ class RobotAgent:
         for j in ids:
             if j != self.id:
                 n = self.neighbours[j]
-                self._use(t, 1, "position", int(j), n.delivery, (float(n.position[0]), float(n.position[1])))
+                xy = (float(n.position[0]), float(n.position[1]))
+                if n.via == j:
+                    self._use(t, self.plan.cell, "position", int(j), n.delivery, xy)
+                else:
+                    self._use(t, self.plan.cell, "relayed position", n.via, n.delivery, (int(j), *xy))
         cells = grid.world_to_cell(positions)
         mine = int(np.flatnonzero(ids == self.id)[0])
         if self.radius is not None:
@@ -337,7 +375,7 @@ class RobotAgent:
         if self.prev_cell is None:
             return out
         for j, region, delivery in fresh:
-            self._use(t, 2, "cell", j, delivery, None if region is None else region.count)
+            self._use(t, self.plan.handover, "cell", j, delivery, None if region is None else region.count)
             if region is None:
                 continue
             shared = self.prev_cell.intersect(region)
@@ -352,7 +390,7 @@ class RobotAgent:
     def _merge_handovers(self, t: int) -> None:
         pending, self._handovers = self._handovers, []
         for j, m, delivery in pending:
-            self._use(t, 3, "handover", j, delivery, m.count)
+            self._use(t, self.plan.move, "handover", j, delivery, m.count)
             if m.region is not None and self.knowledge.mode == "sensed":
                 self.knowledge.learn_region(m.region, m.values)
 

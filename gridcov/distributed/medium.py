@@ -23,7 +23,38 @@ from .._kernels.common import padded_state, segment_is_free
 from .messages import HEADER_BYTES
 
 LINKS = ("euclidean", "line_of_sight")
-PHASES = 4
+PHASES = 4     # phases of a step without relaying (see PhasePlan)
+
+
+@dataclass(frozen=True)
+class PhasePlan:
+    """The phases of a step. The position phase takes ``rounds`` radio rounds: in the
+    first every robot says where it is, in each further one it forwards the positions it
+    newly heard (a relay); then come the cell, handover and move phases. A message sent
+    in phase p arrives in phase p + 1 (of the step its delay says), so one round is one
+    more hop. Without relaying (one round) the phases are 0 position, 1 cell, 2 handover,
+    3 move."""
+
+    rounds: int = 1
+
+    @property
+    def cell(self) -> int:
+        return self.rounds
+
+    @property
+    def handover(self) -> int:
+        return self.rounds + 1
+
+    @property
+    def move(self) -> int:
+        return self.rounds + 2
+
+    @property
+    def count(self) -> int:
+        return self.rounds + 3
+
+    def is_relay(self, k: int) -> bool:
+        return 0 < k < self.rounds
 
 
 @dataclass(frozen=True)
@@ -137,4 +168,4 @@ class Medium:
         return out
 
 
-__all__ = ["Medium", "Delivery", "Counters", "COUNTERS", "LINKS", "PHASES", "HEADER_BYTES"]
+__all__ = ["Medium", "Delivery", "Counters", "PhasePlan", "COUNTERS", "LINKS", "PHASES", "HEADER_BYTES"]

@@ -8,6 +8,8 @@ POSITION   (x, y) float64: where the sender is at the start of ``step``.
 CELL       (x, y), the cell's mass and cell count, and the cell itself as a region.
 HANDOVER   the mass and count of R_ij = (sender's previous cell) ∩ (recipient's cell),
            and in the sensed mode the density values the sender knows there.
+RELAY      positions the sender heard and forwards: per robot its id, the step the
+           position was true at, (x, y) and the radio hops it has taken (25 bytes).
 
 A region is run-length coded by rows: its bounding box (row, col, rows, cols) and one
 (row offset, first column offset, length) triple per run of consecutive cells, 16-bit
@@ -23,14 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-POSITION, CELL, HANDOVER = 1, 2, 3
-KIND_NAMES = {POSITION: "position", CELL: "cell", HANDOVER: "handover"}
+POSITION, CELL, HANDOVER, RELAY = 1, 2, 3, 4
+KIND_NAMES = {POSITION: "position", CELL: "cell", HANDOVER: "handover", RELAY: "relay"}
 BROADCAST = 0xFFFFFFFF
 
 _HEADER = struct.Struct("<BIIi")          # kind, sender, recipient, step
 _POINT = struct.Struct("<dd")
 _MASS = struct.Struct("<dI")              # mass, cell count
 _BOX = struct.Struct("<IIIIBI")           # row, col, rows, cols, 16/32-bit runs, run count
+_COUNT = struct.Struct("<I")
+_ENTRY = struct.Struct("<IiddB")          # robot, step, x, y, hops
 HEADER_BYTES = _HEADER.size
 
 
@@ -86,6 +90,7 @@ class Message:
     count: int | None = None
     region: Region | None = None
     values: np.ndarray | None = None
+    entries: tuple | None = None      # RELAY: ((robot, step, (x, y), hops), ...)
 
     @property
     def kind_name(self) -> str:
@@ -109,6 +114,13 @@ def handover_message(sender: int, recipient: int, step: int, mass: float, count:
     return out
 
 
+def relay_message(sender: int, step: int, entries) -> bytes:
+    """Forwarded positions: ``entries`` are (robot, step it was true at, (x, y), hops)."""
+    return (_HEADER.pack(RELAY, sender, BROADCAST, step) + _COUNT.pack(len(entries))
+            + b"".join(_ENTRY.pack(int(j), int(s), float(xy[0]), float(xy[1]), min(int(h), 255))
+                       for j, s, xy, h in entries))
+
+
 def decode(payload: bytes) -> Message:
     kind, sender, recipient, step = _HEADER.unpack_from(payload, 0)
     at = _HEADER.size
@@ -128,6 +140,15 @@ def decode(payload: bytes) -> Message:
             k = 0 if region is None else region.count
             values = np.frombuffer(payload, dtype="<f8", count=k, offset=at).astype(np.float64)
         return Message(kind, sender, recipient, step, mass=mass, count=count, region=region, values=values)
+    if kind == RELAY:
+        (n,) = _COUNT.unpack_from(payload, at)
+        at += _COUNT.size
+        entries = []
+        for _ in range(n):
+            j, s, x, y, h = _ENTRY.unpack_from(payload, at)
+            entries.append((j, s, (x, y), h))
+            at += _ENTRY.size
+        return Message(kind, sender, recipient, step, entries=tuple(entries))
     raise ValueError(f"message: unknown kind {kind}")
 
 
@@ -163,5 +184,5 @@ def _decode_region(payload: bytes, at: int):
     return Region(row, col, mask), at
 
 
-__all__ = ["POSITION", "CELL", "HANDOVER", "BROADCAST", "HEADER_BYTES", "Message", "Region", "trimmed",
-           "position_message", "cell_message", "handover_message", "decode"]
+__all__ = ["POSITION", "CELL", "HANDOVER", "RELAY", "BROADCAST", "HEADER_BYTES", "Message", "Region", "trimmed",
+           "position_message", "cell_message", "handover_message", "relay_message", "decode"]

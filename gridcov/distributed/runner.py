@@ -28,7 +28,7 @@ from ..grid import GridMap
 from ..partition import Partition, geodesic_voronoi
 from . import messages as msg
 from .agent import AgentSettings
-from .medium import COUNTERS, LINKS, PHASES, Medium
+from .medium import COUNTERS, LINKS, Medium, PhasePlan
 from .processes import ProcessTeam
 from .team import InProcessTeam, build_agent
 
@@ -146,6 +146,9 @@ def verify_provenance(run: DistributedRun) -> list[str]:
                     "handover": m.count}.get(datum, "?")
             if datum == "position":
                 said = None if said is None else (float(said[0]), float(said[1]))
+            elif datum == "relayed position":
+                said = next(((j, float(xy[0]), float(xy[1])) for j, _, xy, _ in m.entries or () if j == value[0]),
+                            None)
             if said != value:
                 bad.append(f"{where}: used {value!r} but the message said {said!r}")
     return bad
@@ -156,7 +159,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         comm_range: float = math.inf, link: str = "euclidean", delay=0, loss: float = 0.0,
         knowledge: str = "known", sensing_radius: float | None = None, prior: float | None = None,
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
-        processes: bool = False, record: bool = False, min_margin: int = 8, radius=None) -> DistributedRun:
+        processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
+        hops: int | None = 1) -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -190,6 +194,12 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         :func:`verify_provenance` and tests; memory grows with the run).
     min_margin : int
         Cells of window, at least, around a robot's previous cell.
+    hops : int or None
+        Relaying: positions travel up to ``hops`` radio hops within the position phase
+        (1: only what a robot hears itself), stamped with the step they were true at;
+        None: as far as the network reaches. With None and a connected communication
+        graph every robot knows every position, and the run is ``gridcov.lloyd``'s to
+        the bit; where the graph splits, each part works as a team of its own.
     radius : float or (N,) array_like, optional
         Range-limited cells, as :func:`gridcov.lloyd`'s ``radius``: a robot computes its
         cell V_i ∩ B(p_i, r) on a window of 2r around it. With ``comm_range`` >= 2r
@@ -237,18 +247,23 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     if timeout < delay_range[1]:
         raise InputError(f"timeout: expected at least the longest delay ({delay_range[1]} steps), got {timeout}")
     min_margin = positive_int(min_margin, "min_margin")
+    if hops is not None and not (isinstance(hops, numbers.Integral) and not isinstance(hops, bool) and hops >= 1):
+        raise InputError(f"hops: expected an integer >= 1, or None (as far as the network reaches), "
+                         f"got {describe(hops)}")
+    hops = None if hops is None else int(hops)
     site_radius = radii(radius, "radius", n)
-    if site_radius is not None and comm_range < exact_range(grid, site_radius):
+    if site_radius is not None and comm_range < exact_range(grid, site_radius) and hops is not None:
         warnings.warn(f"comm_range: {comm_range:g} m is less than {exact_range(grid, site_radius):.4g} m (twice the "
                       f"cell radius, plus a cell diagonal: grid distances run from cell centres), the range at "
                       f"which every robot hears all that compete for its cell: cells are no longer exact and "
                       f"can overlap (see overlap_fraction)", GridcovWarning, stacklevel=2)
-    elif site_radius is not None and link == "line_of_sight":
+    elif site_radius is not None and link == "line_of_sight" and hops is not None:
         warnings.warn("link: a robot out of sight behind a wall can still compete for a cell within 2r along "
                       "free paths, and line-of-sight links do not hear it: cells are not guaranteed exact "
                       "(see overlap_fraction)", GridcovWarning, stacklevel=2)
 
-    settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin)
+    settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin,
+                             hops=hops, relay_rounds=n if hops is None else hops)
     state = padded_state(grid.free)
     specs = [{"robot_id": i, "position": pos[i], "grid": grid, "knowledge": knowledge, "phi": phi,
               "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
@@ -260,7 +275,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     t_start = time.perf_counter()
     try:
         out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
-                        record, site_radius)
+                        record, site_radius, PhasePlan(settings.relay_rounds), hops is None)
         provenance = team.finish() if record else None
     finally:
         team.close()
@@ -272,7 +287,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                   "comm_range": comm_range, "link": link, "delay": delay_range, "loss": loss,
                   "knowledge": knowledge, "sensing_radius": sensing_radius, "prior": prior,
                   "faults": dict(faults), "timeout": timeout, "robots": n, "seed": seed,
-                  "processes": processes, "min_margin": min_margin, "radius": radius_setting(site_radius)},
+                  "processes": processes, "min_margin": min_margin, "radius": radius_setting(site_radius),
+                  "hops": hops},
         **out)
 
 
@@ -289,7 +305,8 @@ class ObservedTeam:
     observer (never shown to a robot), runs the four phases through the medium and moves
     the robots where they moved themselves."""
 
-    def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None):
+    def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
+                 plan: PhasePlan = PhasePlan(), flood: bool = False):
         self.grid = grid
         self.team = team
         self.medium = medium
@@ -299,6 +316,8 @@ class ObservedTeam:
         self.record_cells = record_cells
         self.alive = np.ones(len(positions), dtype=bool)
         self.radius = radius
+        self.plan = plan
+        self.flood = flood          # relay rounds until no robot has news to pass on
         self.index = 0
         self.observer_s = 0.0
 
@@ -328,20 +347,26 @@ class ObservedTeam:
         row = {name: np.zeros(n) for name in ("moved", "window", "attempts", "compute", "agent", "known")}
         goals = np.full((n, 2), np.nan)
         cells = [None] * n
-        for k in range(PHASES):
+        plan = self.plan
+        sent = 0
+        for k in range(plan.count):
+            if self.flood and plan.is_relay(k) and sent == 0:
+                continue             # nobody had news to pass on: the position phase is over
             due = medium.due(t, k, alive)
             replies = self.team.phase(k, t, {int(i): due.get(int(i), []) for i in live})
+            sent = 0
             for i in live:
                 out, info = replies[int(i)]
                 for recipient, payload in out:
                     medium.send(t, k, int(i), recipient, payload, self.positions, alive)
+                sent += len(out)
                 row["agent"][i] += info["agent_s"]
-                if k == 1:
+                if k == plan.cell:
                     row["window"][i] = info["window_cells"]
                     row["attempts"][i] = info["attempts"]
                     row["compute"][i] += info["compute_s"]
                     cells[i] = (info["region"], info.get("distance"))
-                elif k == 3:
+                elif k == plan.move:
                     row["compute"][i] += info["compute_s"]
                     row["moved"][i] = info["moved"]
                     goals[i] = info["goal"]
@@ -361,9 +386,9 @@ class ObservedTeam:
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None):
+              radius=None, plan=PhasePlan(), flood=False):
     n = len(pos)
-    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius)
+    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
     rule = StopRule(tol, patience, pos, hold=settle_from)

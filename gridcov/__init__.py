@@ -20,7 +20,7 @@ _EXPORTS = {
                                     "DensityError", "CellLimitError", "MemoryLimitError", "OutputExistsError",
                                     "GridcovWarning")},
 }
-_SUBMODULES = ("config", "density", "distributed", "synthetic")
+_SUBMODULES = ("config", "density", "detection", "distributed", "synthetic")
 
 __all__ = [*_EXPORTS, *_SUBMODULES, "__version__"]
 

@@ -15,6 +15,9 @@ START_MODES = ("random", "corner", "farthest", "kmeans++")
 SEEDING_MODES = ("farthest", "kmeans++")
 #: Detection falloffs (:class:`gridcov.Sensing`).
 FALLOFFS = ("exponential", "linear", "none")
+#: What the coverage controller optimises (:class:`gridcov.Coverage`): the locational
+#: cost H (Lloyd's algorithm) or the paper's detection value (see gridcov.detection).
+COVERAGE_OBJECTIVES = ("locational", "detection")
 #: What goal assignment minimises (:func:`gridcov.assign_goals`).
 OBJECTIVES = ("total", "longest")
 #: Weighted cell kinds (:func:`gridcov.geodesic_voronoi` ``kind=``).
@@ -40,4 +43,4 @@ def stop_words(reason: str, steps: int, *, converged_step=None, cycle=None, limi
     return f"stopped at the step limit {steps}"
 
 __all__ = ["METHODS", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS", "OBJECTIVES", "STOP_REASONS",
-           "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES"]
+           "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES", "COVERAGE_OBJECTIVES"]

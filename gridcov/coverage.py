@@ -40,6 +40,7 @@ from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
 from .incremental import IncrementalPartition
+from .detection import cell_radius, check_objective, propose, schedule
 from .motion import FreePaths, geodesic_gradient, gradient_step, move, project_goals, project_to_cells, walk
 from .moving import as_moving, field_key
 from .tracking import feedforward_goals
@@ -61,7 +62,8 @@ class CoverageRun(Trajectory):
     positions : (T + 1, N, 2) ndarray
         World metres after each step (row 0: the start).
     costs : (T + 1,) ndarray
-        The locational cost H at each state.
+        The locational cost H at each state (H_r with a radius; minus the detection
+        value with ``objective="detection"``).
     goals : (T, N, 2) ndarray
         Each robot's goal at each step.
     moved : (T, N) ndarray
@@ -86,6 +88,8 @@ class CoverageRun(Trajectory):
         ``stop_words`` says it in words.
     cycle : (int, int) or None
         (the step the robots came back to, the period) when cycling.
+    stage_steps : tuple
+        ``objective="detection"``: the step after which the ascent began.
 
     ``run.plot()`` draws the end of the run (a matplotlib figure).
     """
@@ -110,6 +114,7 @@ class CoverageRun(Trajectory):
     weights: np.ndarray | None = None   # (T + 1, N) the cells' weights at each state (weighted cells)
     shares: np.ndarray | None = None    # (T + 1, N) each robot's share of the mass (weighted cells)
     targets: np.ndarray | None = None   # (N,) the shares balancing aims at (with capacities)
+    stage_steps: tuple = ()
 
     def plot(self, **kwargs):
         """A matplotlib figure of the run's end: the final partition, the robots, their
@@ -164,7 +169,7 @@ class Coverage:
                  order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
                  capacity=None, balance_tol: float = DEFAULT_TOL,
                  balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
-                 start_time: float = 0.0, radius=None):
+                 start_time: float = 0.0, radius=None, objective: str = "locational"):
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
         self.grid = grid
@@ -176,6 +181,7 @@ class Coverage:
         if sensing is not None and not isinstance(sensing, Sensing):
             raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
         self.sensing = sensing
+        self.objective = check_objective(objective, sensing, self.method, radius)
         self.order = order
         if not finite_real(start_time):
             raise InputError(f"start_time: expected a finite number, got {describe(start_time)}")
@@ -200,6 +206,10 @@ class Coverage:
                                      tol=balance_tol, iterations=balance_iterations)
             self._weights = readonly(self.balancer.weights.copy())
         self.feedforward = None if feedforward is None else choice(feedforward, "feedforward", FEEDFORWARDS)
+        mixed = [name for name, v in (("weights", weights), ("capacity", capacity), ("a moving density", self._moving))
+                 if v is not None]
+        if self.objective == "detection" and mixed:
+            raise InputError(f'objective: "detection" runs on plain cells of a fixed density, got {", ".join(mixed)}')
         self._positions = positions
         self.radius = radii(radius, "radius", len(positions))
         self._state = padded_state(grid.free)
@@ -211,7 +221,10 @@ class Coverage:
         # marching and the any-angle engine start from the exact positions and compute
         # afresh: a robot's move changes the value of every corner its paths bend at, and
         # which cells that reaches is known only once the flood has run. Range-limited
-        # fronts stop at r, which is cheaper than any update.
+        # fronts stop at r, which is cheaper than any update. The detection objective
+        # works in two stages: Lloyd's law spreads the team until it settles (plain
+        # Lloyd, bit for bit), then the ascent on cells limited to R + band.
+        self.stage = "spread" if self.objective == "detection" else None
         self._incremental = (IncrementalPartition(grid, density=self._static_density)
                              if incremental and self.method == "dijkstra" and self.centroid == "projected"
                              and self.feedforward is None and self.radius is None else None)
@@ -257,15 +270,17 @@ class Coverage:
 
     def _compute_partition(self, weights) -> Partition:
         plain = weights is None or all_equal(weights)
-        if plain and self._incremental is not None:
+        ascending = self.stage == "ascend"
+        if plain and self._incremental is not None and not ascending:
             part = self._incremental.update(self._positions)
             if self._moving is not None:
                 part = dataclasses.replace(part, density=self.density)
             return part
         return geodesic_voronoi(self.grid, self._positions, method=self.method, density=self.density,
                                 order=self.order, weights=None if plain else weights, kind=self.kind,
-                                first_waypoints=self.centroid == "geodesic" or self.feedforward is not None,
-                                radius=self.radius)
+                                first_waypoints=(self.centroid == "geodesic" or self.feedforward is not None)
+                                and not ascending,
+                                radius=cell_radius(self.sensing, self.grid.resolution) if ascending else self.radius)
 
     def goals(self, partition: Partition | None = None) -> np.ndarray:
         """(N, 2) goals at the current positions: centroids kept in each robot's own cell
@@ -275,6 +290,8 @@ class Coverage:
             if partition.grid is not self.grid or partition.n_sites != len(self._positions):
                 raise InputError(f"partition: expected one of this team's map with {len(self._positions)} "
                                  f"sites, got {partition!r}")
+        if self.stage == "ascend":
+            return self._ascend()[0]     # the movers' goals; the others stay
         part = self.partition if partition is None else partition
         if self.centroid == "projected":
             raw = part.centroids
@@ -288,16 +305,20 @@ class Coverage:
     def step(self) -> Step:
         """Partition, goals, one move (and the weights' update). Returns what happened."""
         part = self.partition
-        goals = self.goals(part)
-        free = None
-        if part.weights is not None:
-            if self._free_paths is None:
-                self._free_paths = FreePaths(self.grid)
-            free = self._free_paths
-        new, moved, paths = move(part, self._positions, goals, self._budget(), self._state, free)
+        if self.stage == "ascend":
+            goals, new, moved, paths, extras = self._ascend()
+        else:
+            goals = self.goals(part)
+            free = None
+            if part.weights is not None:
+                if self._free_paths is None:
+                    self._free_paths = FreePaths(self.grid)
+                free = self._free_paths
+            new, moved, paths = move(part, self._positions, goals, self._budget(), self._state, free)
+            extras = {}
         before_positions = self._positions
         changed = not np.array_equal(new, self._positions)
-        extras, adapting = {}, False
+        adapting = False
         if self._weights is not None:
             extras = {"weights": self._weights, "shares": readonly(part.mass / part.mass.sum())}
         before = self.density if self._moving is not None else None
@@ -317,7 +338,7 @@ class Coverage:
             extras["next_weights"] = self._weights      # where a resumed run starts from
         return Step(index=self.index - 1, positions=readonly(before_positions.copy()), goals=readonly(goals),
                     new_positions=readonly(new.copy()), moved=readonly(moved), paths=paths,
-                    partition=part, cost=part.cost, extras=extras, adapting=adapting,
+                    partition=part, cost=self.cost_of(part), extras=extras, adapting=adapting,
                     state_key=self._state_key())
 
     def _state_key(self) -> bytes | None:
@@ -327,13 +348,50 @@ class Coverage:
         return ((b"" if self._weights is None else self._weights.tobytes()) +
                 (b"" if self._moving is None else field_key(self.density)))
 
+    def _ascend(self):
+        """One step of the detection ascent (see gridcov.detection): every robot's
+        proposal, and the moves of those whose gain beats their interacting neighbours'."""
+        pos = self._positions
+        budget = self._budget()
+        proposals = [propose(self.grid, self._state, self.sensing, pos, i,
+                             lambda r0, r1, c0, c1: self.density[r0:r1, c0:c1],
+                             budget if budget is None or np.ndim(budget) == 0 else float(budget[i]))
+                     for i in range(len(pos))]
+        movers = schedule(pos, proposals, self.sensing, self.grid.resolution)
+        new = pos.copy()
+        goals = pos.copy()
+        moved = np.zeros(len(pos))
+        paths = []
+        for i, p in enumerate(proposals):
+            if movers[i]:
+                new[i], goals[i], moved[i] = p.position, p.goal, p.moved
+            paths.append(readonly(p.path.copy() if movers[i] else pos[i:i + 1].copy()))
+        gains = np.array([p.gain for p in proposals])
+        return goals, new, moved, tuple(paths), {"gain": np.where(movers, gains, 0.0), "movers": movers}
+
+    def next_stage(self) -> bool:
+        """The stop rule fired: go on to the ascent if the team was spreading."""
+        if self.stage != "spread":
+            return False
+        self.stage = "ascend"
+        self._partition = None
+        return True
+
+    def cost_of(self, partition: Partition) -> float:
+        """What this controller minimises at a partition: H (H_r with a radius), or minus
+        the detection value for ``objective="detection"``."""
+        if self.objective == "detection":
+            return -self.sensing.detection(partition)
+        return partition.cost
+
     def _budget(self):
         return None if self.max_speed is None else self.max_speed * self.dt
 
     def record(self) -> RunRecord:
         """A new record of a run from the current positions, with this team's stop rule
         (``tol``, ``patience``): give it to :meth:`iter_steps`."""
-        rule = StopRule(self.tol, self.patience, self._positions, start_state=self._state_key())
+        rule = StopRule(self.tol, self.patience, self._positions, start_state=self._state_key(),
+                        next_stage=self.next_stage if self.stage == "spread" else None)
         return RunRecord(self._positions, tol=self.tol, patience=self.patience, rule=rule)
 
     def iter_steps(self, iterations: int, record: RunRecord | None = None) -> Iterator[Step]:
@@ -363,7 +421,7 @@ class Coverage:
                                        final_weights=self._weights, balancer=self.balancer)
 
     def settings(self) -> dict:
-        out = {"method": self.method, "centroid": self.centroid,
+        out = {"method": self.method, "centroid": self.centroid, "objective": self.objective,
                "max_speed": self.max_speed.tolist() if isinstance(self.max_speed, np.ndarray) else self.max_speed,
                "dt": self.dt, "tol": self.tol, "patience": self.patience, "order": self.order,
                "robots": len(self._positions), "radius": radius_setting(self.radius),
@@ -387,7 +445,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
           robots: int | None = None, seed=0, order: int = 2, incremental: bool = True, weights=None,
           kind: str = "power", capacity=None, balance_tol: float = DEFAULT_TOL,
           balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
-          start_time: float = 0.0, radius=None) -> CoverageRun:
+          start_time: float = 0.0, radius=None, objective: str = "locational") -> CoverageRun:
     """Run Lloyd's algorithm with robot motion from ``start`` until the team settles.
 
     Parameters
@@ -423,6 +481,15 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
         :class:`StopRule`), not converged.
     sensing : Sensing, optional
         Also report the paper's detection value and the covered fraction per step.
+    objective : {"locational", "detection"}
+        ``"locational"``: Lloyd's algorithm on the locational cost H (H_r with a radius).
+        ``"detection"``: ascend the paper's detection value sum_i integral over V_i of
+        f(d) phi with ``sensing``'s falloff and radius R (see :mod:`gridcov.detection`):
+        Lloyd's law spreads the team until it settles (plain Lloyd, bit for bit), then
+        gradient steps and steps toward the R-limited centroid, backtracked, taken by
+        the robots whose gain beats their neighbours', raise it until it settles again:
+        the value never falls in that stage, and never ends below plain Lloyd's. The
+        run's ``costs`` are minus the detection value. Dijkstra cells only.
     incremental : bool
         Update Dijkstra partitions from the previous step instead of from scratch (the
         result is identical; see :mod:`gridcov.incremental`).
@@ -452,7 +519,7 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
                     max_speed=max_speed, dt=dt, tol=tol, patience=patience, sensing=sensing,
                     order=order, incremental=incremental, weights=weights, kind=kind, capacity=capacity,
                     balance_tol=balance_tol, balance_iterations=balance_iterations, feedforward=feedforward,
-                    start_time=start_time, radius=radius)
+                    start_time=start_time, radius=radius, objective=objective)
     return team.run(iterations)
 
 

@@ -10,6 +10,8 @@ whose nearest site lies beyond that site's own radius is cut off afterwards.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import config
@@ -53,10 +55,17 @@ def uncovered(grid, site_cells: np.ndarray, labels: np.ndarray, density: np.ndar
     return int(np.count_nonzero(outside)), float(density[outside].sum())
 
 
+def exact_range(grid, site_radius) -> float:
+    """The radio range (Euclidean) at which distributed range-limited cells are exact: 2r
+    for the largest radius r, plus a cell's diagonal, since a robot stands up to half a
+    diagonal from the centre of its cell, where its grid distances start."""
+    return 2.0 * float(np.max(site_radius)) + math.sqrt(2.0) * grid.resolution
+
+
 def words(site_radius: np.ndarray) -> str:
     """'1.5' or '0.5-2' (metres), for reprs and logs."""
     lo, hi = float(site_radius.min()), float(site_radius.max())
     return f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
 
 
-__all__ = ["dijkstra_cutoff", "fmm_cutoff", "clip", "uncovered", "words", "FMM_SLACK_CELLS"]
+__all__ = ["exact_range", "dijkstra_cutoff", "fmm_cutoff", "clip", "uncovered", "words", "FMM_SLACK_CELLS"]

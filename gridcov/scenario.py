@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .choices import CELL_KINDS, CENTROID_LAWS, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, PATH_MODES
+from .choices import CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, \
+    PATH_MODES
 from .errors import describe
 from .scenario_checks import (UNLIMITED, Expected, Nested, ScenarioError, boolean, covariance, increasing_times,
                               integer, max_speed, number, one_of, path, paths_list, points, polylines,
@@ -94,6 +95,7 @@ class MotionSpec:
     tol: float = 0.01
     patience: int = 3
     feedforward: str | None = None     # "tvd-d1": anticipate a moving density
+    objective: str = "locational"     # or "detection", with [sensing]
 
 
 @dataclass(frozen=True)
@@ -140,7 +142,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Callable]]] = {
     "motion": (MotionSpec, {"method": one_of(METHODS), "centroid": one_of(CENTROID_LAWS),
                             "max_speed": max_speed, "dt": number(), "iterations": integer(0),
                             "tol": number(allow_equal=True), "patience": integer(1),
-                            "feedforward": one_of(FEEDFORWARDS)}),
+                            "feedforward": one_of(FEEDFORWARDS), "objective": one_of(COVERAGE_OBJECTIVES)}),
     "sensing": (SensingSpec, {"radius": number(), "falloff": one_of(FALLOFFS), "scale": number()}),
     "deploy": (DeploySpec, {"starts": integer(0), "budget_steps": integer(1), "objective": one_of(OBJECTIVES)}),
     "output": (OutputSpec, {"dir": path, "snapshots": snapshot_times, "animation": boolean, "mp4": boolean,
@@ -286,6 +288,11 @@ class Scenario:
             raise ScenarioError(f"{source}: [robots] count: {r.count} robots but start lists "
                                 f"{len(r.start)} positions")
         check_team(self, source)
+        detection_ok = (self.sensing is not None and self.motion.method == "dijkstra" and r.radius is None
+                        and r.cells == "plain" and not r.balance)
+        if self.motion.objective == "detection" and not detection_ok:
+            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], Dijkstra, plain '
+                                f'cells and no radius')
         if isinstance(r.radius, tuple) and len(r.radius) != r.count:
             raise ScenarioError(f"{source}: [robots] radius: expected one radius per robot ({r.count}), "
                                 f"got {len(r.radius)}")

@@ -8,6 +8,8 @@ Everything that steps a team until it stops goes through :func:`iter_steps`:
 
 Contract:
 
+* a team may say what it minimises with ``cost_of(partition)`` (the detection
+  objective: minus the detection value); otherwise the cost is the partition's;
 * a :class:`RunRecord` holds the start and, per step, what :class:`Step` says; index t
   of its positions and costs is the state after t steps; the cost, sensing values and
   timing of a step are recorded in one place (:meth:`RunRecord.add`), and the stopping
@@ -101,12 +103,14 @@ class StopRule:
     * otherwise the run goes on until its step budget ends.
 
     During the first ``hold`` steps the team may neither settle nor end in a cycle (a
-    distributed team that has not heard of a fault yet). Feed it every step with
-    :meth:`update`; it returns True when the run should stop.
+    distributed team that has not heard of a fault yet). A team that works in stages
+    gives ``next_stage``: called when the rule fires, it returns True when a new stage
+    begins (the rule then starts afresh from there) and False when there is none left.
+    Feed it every step with :meth:`update`; it returns True when the run should stop.
     """
 
     def __init__(self, tol: float, patience: int, start, *, min_period: int = 2, hold: int = 0, key=None,
-                 start_state: bytes | None = None):
+                 start_state: bytes | None = None, next_stage=None):
         self.tol = tol
         self.patience = patience
         self.min_period = min_period
@@ -117,6 +121,8 @@ class StopRule:
         self.cycle: tuple | None = None     # (step it returned to, period)
         self.start_state = start_state
         self._seen = {self._state(start, start_state): 0}
+        self._next_stage = next_stage
+        self.stage_steps: list[int] = []    # the steps after which a new stage began
 
     def _state(self, positions, state: bytes | None):
         key = self._key(positions)
@@ -130,15 +136,23 @@ class StopRule:
         held = self.steps <= self.hold
         self.still = self.still + 1 if max_moved <= self.tol and not held else 0
         if self.settled:
-            return True
+            return self._stop(positions, state)
         key = self._state(positions, state)
         earlier = self._seen.get(key)
         if earlier is not None and self.steps - earlier >= self.min_period:
             if held:
                 return False       # the earlier visit stays the one a cycle is counted from
             self.cycle = (earlier, self.steps - earlier)
-            return True
+            return self._stop(positions, state)
         self._seen[key] = self.steps
+        return False
+
+    def _stop(self, positions, state) -> bool:
+        if self._next_stage is None or not self._next_stage():
+            return True
+        self.stage_steps.append(self.steps)
+        self.still, self.cycle = 0, None
+        self._seen = {self._state(positions, state): self.steps}
         return False
 
     @property
@@ -242,12 +256,13 @@ class RunRecord:
         max_moved = math.inf if step.adapting else moved.max(initial=0.0)
         return self.rule.update(max_moved, step.new_positions, step.state_key)
 
-    def finish(self, partition: Partition, detection: float = math.nan, covered: float = math.nan) -> None:
+    def finish(self, partition: Partition, detection: float = math.nan, covered: float = math.nan,
+               cost: float | None = None) -> None:
         """Record the final state: its partition and, unless already recorded (a record
-        read back finished), its cost and sensing values."""
+        read back finished), its cost (the partition's unless given) and sensing values."""
         self.final_partition = partition
         if self.final is None:
-            self.final = (float(partition.cost), float(detection), float(covered))
+            self.final = (float(partition.cost if cost is None else cost), float(detection), float(covered))
             self._note_best(self.final[0], partition)
 
     def _note_best(self, cost: float, partition) -> None:
@@ -364,7 +379,8 @@ class RunRecord:
         return dict(positions=_readonly(self.positions), costs=_readonly(self.costs),
                     goals=_readonly(self.goals), moved=_readonly(self.moved), partition=self.final_partition,
                     converged=rule.converged_step is not None, converged_step=rule.converged_step,
-                    best_step=self.best_step, stop_reason=rule.reason, cycle=rule.cycle)
+                    best_step=self.best_step, stop_reason=rule.reason, cycle=rule.cycle,
+                    stage_steps=tuple(rule.stage_steps))
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -394,10 +410,11 @@ def iter_steps(team, record: RunRecord, iterations: int, *, sensing=None) -> Ite
         record.add(step)
         yield step
     final = team.partition
+    cost = team.cost_of(final) if hasattr(team, "cost_of") else None   # a team's own objective
     if sensing is None or record.finished:
-        record.finish(final)
+        record.finish(final, cost=cost)
     else:
-        record.finish(final, sensing.detection(final), sensing.covered_fraction(final))
+        record.finish(final, sensing.detection(final), sensing.covered_fraction(final), cost=cost)
 
 
 class Trajectory:

@@ -8,7 +8,7 @@ import pytest
 
 import gridcov
 from gridcov import GridcovWarning, distributed, geodesic_voronoi
-from gridcov.distributed.runner import exact_range
+from gridcov.ranges import exact_range
 
 from conftest import MAPS
 

@@ -75,7 +75,7 @@ def test_gaussian_and_sensing_sections(tmp_path):
     ('[map]\npath = "m.yaml"\n[motion]\nmax_speed = "fast"\n',
      '[motion] max_speed: expected a number > 0 or "unlimited", got \'fast\''),
     ('[map]\npath = "m.yaml"\n[motion]\nspeed = 1\n',
-     "[motion] unknown key 'speed'; expected one of method, centroid, max_speed, dt, iterations, tol, patience, feedforward"),
+     "[motion] unknown key 'speed'; expected one of method, centroid, max_speed, dt, iterations, tol, patience, feedforward, objective"),
     ('[map]\npath = "m.yaml"\n[robot]\ncount = 1\n',
      "unknown key 'robot'; expected some of density, deploy, description, map, motion, name, output, robots, sensing"),
     ('[map]\npath = "m.yaml"\n[robots]\ncount = true\n', "[robots] count: expected an integer >= 1, got True"),

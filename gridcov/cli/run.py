@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..choices import CENTROID_LAWS, METHODS, START_MODES
+from ..choices import CENTROID_LAWS, COVERAGE_OBJECTIVES, METHODS, START_MODES
 from ..errors import MapFileError
 from ..runner import RunInterrupted, output_dir, read_summary, resume_run, run_scenario
 from ..runner.folder import map_name
@@ -24,7 +24,7 @@ OVERRIDES = {
     "centroid": "motion.centroid", "max_speed": "motion.max_speed", "dt": "motion.dt",
     "iterations": "motion.iterations", "tol": "motion.tol", "sensing_radius": "sensing.radius",
     "snapshots": "output.snapshots", "animation": "output.animation", "fps": "output.fps", "dpi": "output.dpi",
-    "numbers": "output.numbers", "radius": "robots.radius",
+    "numbers": "output.numbers", "radius": "robots.radius", "objective": "motion.objective",
 }
 
 
@@ -84,6 +84,9 @@ def _starts(ctx, param, value):
 @click.option("--radius", type=float, callback=checked("robots", "radius"), metavar="M",
               help="Range-limited cells: each robot covers only what lies within M metres of it "
                    "(default: no limit).")
+@click.option("--objective", type=click.Choice(COVERAGE_OBJECTIVES), default=None,
+              help="What the robots optimise: the locational cost (Lloyd, default) or the detection value "
+                   "of the scenario's [sensing] model.")
 @click.option("--density", callback=_density, metavar="uniform|IMAGE",
               help="Uniform, or an image over the map's extent with the map's aspect ratio (brighter is "
                    "denser); Gaussians in a scenario.")
@@ -200,8 +203,10 @@ def run(ctx, source, out, overwrite, resume, quiet, density, density_resize, sta
         cycle = s["cycle"] and (s["cycle"]["returned_to_step"], s["cycle"]["period"])
         words = stop_words(s["stop_reason"], s["steps"], converged_step=s["converged_step"], cycle=cycle,
                            limit=s["iterations"])
+        what = "detection" if result.coverage.settings.get("objective") == "detection" else "H"
+        sign = -1 if what == "detection" else 1
         click.echo(f"{result.out_dir}: {len(result.coverage.positions[0])} robots, {words}, "
-                   f"H {s['initial_cost']:.4g} -> {s['final_cost']:.4g}; "
+                   f"{what} {sign * s['initial_cost']:.4g} -> {sign * s['final_cost']:.4g}; "
                    f"{len(s['files'])} files in {s['timings']['total_s']:.1f} s")
 
 

@@ -5,14 +5,19 @@ positions, the step they were true at, and which message said so), the map, and 
 knows of the density. Each step runs the paper's Algorithm 1 inside Algorithm 2, in four
 phases separated by message delivery:
 
-0. share its position (POSITION); with relaying (``hops`` k > 1, or None: as far as the
-   network reaches) further radio rounds follow, in each of which it forwards the
-   positions it newly heard, stamped with the step they were true at, to be heard again
-   by robots up to k hops away (RELAY); see :class:`gridcov.distributed.medium.PhasePlan`;
+0. share its position (POSITION); with ``hops`` k > 1 (or None: no limit) more radio
+   rounds follow, in which it forwards the positions it newly heard, stamped with their
+   step (RELAY; see :class:`gridcov.distributed.medium.PhasePlan`);
 1. compute its own cell from itself and its known neighbours, share it (CELL);
 2. for each neighbour j whose cell it heard: hand over R_ij = previous cell ∩ j's cell
    (HANDOVER: its mass, and in the sensed mode the density known there);
 3. merge what was handed over, compute its centroid goal, move.
+
+With ``objective="detection"`` (:mod:`gridcov.detection`) the team first spreads as above;
+once the operator starts the ascent (STAGE, when the team has settled), a robot makes its
+proposal in phase 1 and shares its gain (PROPOSAL), decides in phase 2 and moves in phase
+3: the centralized functions on the same inputs, equal to the bit when it hears every
+robot within ``gridcov.detection.required_range``.
 
 The cell is grown by the multi-source Dijkstra kernel on a window of the map (its previous
 cell's box plus a margin), seeded in global-id order with itself and every known neighbour
@@ -37,13 +42,12 @@ the cell of a neighbour, and that neighbour beats the robot from there on. So C 
 exactly the centralized cell, distances included, and centroid, goal and motion (the same
 functions as the centralized controller, summed in its chunk order) agree to the bit.
 
-With a cell radius r (range-limited cells, V_i ∩ B(p_i, r)) no certificate is needed:
-the window is the square of 2r around the robot and the fronts stop at r. A site that
-beats the robot somewhere in its ball is within r of that point along a path whose cells
-are all within r of it, so site and path lie within 2r of the robot (a grid path never
-gains more than one row or column per cell of length): with every robot within 2r
-known, which a radio range of 2r gives, the window's cell is the centralized one to the
-bit. The window and the work follow the ball, not the map.
+With a cell radius r (range-limited cells V_i ∩ B(p_i, r)) no certificate is needed: the
+window is the square of 2r around the robot, fronts stop at r. A site that beats the robot
+in its ball is within r of that point along a path whose cells are within r of it (a grid
+path gains at most one row or column per cell of length), so site and path lie within 2r:
+with every robot within 2r known (a radio range of 2r) the cell is the centralized one to
+the bit. The window and the work follow the ball, not the map.
 """
 
 from __future__ import annotations
@@ -56,6 +60,8 @@ import numpy as np
 
 from .._kernels import dijkstra, reduce
 from .._kernels.common import SQRT2, padded_state
+from .. import windows
+from ..detection import decide, propose
 from ..motion import geodesic_gradient, project_goals, walk
 from ..partition import cell_moments, centroids_from_moments, grow_cells
 from . import messages as msg
@@ -72,6 +78,8 @@ class AgentSettings:
     min_margin: int = 8         # cells of window around the previous cell, at least
     hops: int | None = 1        # radio hops a position may travel (None: no limit)
     relay_rounds: int = 1       # radio rounds of the position phase
+    objective: str = "locational"
+    sensing: object = None      # gridcov.Sensing, for objective="detection"
 
 
 @dataclass
@@ -116,10 +124,12 @@ class RobotAgent:
         self._one = np.int64(1) << self._shift
         self._diagonal = np.int64(round(SQRT2 * 2.0 ** self._shift))
         self.radius = radius            # cell radius in metres (range-limited cells), or None
-        self._limit = dijkstra.UNREACHED if radius is None else dijkstra.cutoff(radius, grid.resolution,
-                                                                                  self._shift)
         self.neighbours: dict[int, Neighbour] = {}
         self.plan = PhasePlan(settings.relay_rounds)
+        self.stage = "spread" if settings.objective == "detection" else None
+        self._proposal = None
+        self._proposals: list = []          # (id, gain, move, position, delivery) heard this step
+        self._moving = False
         self._to_forward: dict[int, None] = {}      # robots whose position is news to pass on
         self.prev_cell: Region | None = None
         self._prev_radius_cells: float | None = None
@@ -156,18 +166,29 @@ class RobotAgent:
                 phi = self.knowledge.window(r, r + hh, c, c + ww, self.grid.free[r:r + hh, c:c + ww])
                 mass = float(phi[cell.region.mask].sum() * self.grid.cell_area)
             out.append((None, msg.cell_message(self.id, t, self.position, mass, count, cell.region)))
+            if self.stage == "ascend":
+                p = self._proposal
+                out.append((None, msg.proposal_message(self.id, t, self.position, p.gain, p.moved)))
             info = {"region": cell.region, "window_cells": cell.shape[0] * cell.shape[1],
                     "attempts": cell.attempts, "compute_s": time.perf_counter() - c0}
             if self.record:
                 info["distance"] = self._cell_distances(cell)
         elif k == plan.handover:
             out = self._handover(t)
+            if self.stage == "ascend":
+                self._moving = self._decide(t)
         else:
             c0 = time.perf_counter()
             self._merge_handovers(t)
-            goal, new, moved = self._goal_and_move()
+            if self.stage == "ascend":
+                p = self._proposal
+                goal, new, moved = (p.goal, p.position, p.moved) if self._moving else \
+                    (self.position.copy(), self.position.copy(), 0.0)
+            else:
+                goal, new, moved = self._goal_and_move()
             self.prev_cell = self._cell.region
-            self._prev_radius_cells = None if self.radius is not None else self._radius_cells(self._cell)
+            self._prev_radius_cells = None if self.radius is not None or self.stage == "ascend" else \
+                self._radius_cells(self._cell)
             self.position = new
             info = {"position": new, "goal": goal, "moved": moved, "compute_s": time.perf_counter() - c0}
             if self.sensor is not None:
@@ -186,14 +207,17 @@ class RobotAgent:
                 for j, step, xy, hops in m.entries:
                     if j != self.id:
                         self._learn(j, step, xy, delivery, m.sender, hops + 1)
+            elif m.kind == msg.PROPOSAL:
+                self._proposals.append((m.sender, m.gain, m.mass, m.position, m.step, delivery))
+            elif m.kind == msg.STAGE:
+                self.stage = "ascend"
             elif m.kind == msg.CELL:
                 self._fresh_cells.append((m.sender, m.region, delivery))
             elif m.kind == msg.HANDOVER:
                 self._handovers.append((m.sender, m, delivery))
 
     def _learn(self, j: int, step: int, xy, delivery: int, via: int, hops: int) -> None:
-        """Keep the newest position of robot j (the fewest hops among equally new ones);
-        news that may travel further is passed on in the next relay round."""
+        """Keep j's newest position (fewest hops); pass on news that may travel further."""
         known = self.neighbours.get(j)
         if known is None or step > known.step or (step == known.step and hops < known.hops):
             self.neighbours[j] = Neighbour(np.array(xy, dtype=np.float64), step, delivery, via, hops)
@@ -205,9 +229,8 @@ class RobotAgent:
 
     def _relay(self, t: int):
         """Forward the positions newly heard (stamped with their step and hops)."""
-        fresh, self._to_forward = sorted(self._to_forward), {}
-        entries = [(j, self.neighbours[j].step, self.neighbours[j].position, self.neighbours[j].hops)
-                   for j in fresh if j in self.neighbours]
+        fresh, self._to_forward, known = sorted(self._to_forward), {}, self.neighbours
+        entries = [(j, known[j].step, known[j].position, known[j].hops) for j in fresh if j in known]
         return [(None, msg.relay_message(self.id, t, entries))] if entries else []
 
     def _forget(self, t: int) -> None:
@@ -234,6 +257,8 @@ class RobotAgent:
                     self._use(t, self.plan.cell, "relayed position", n.via, n.delivery, (int(j), *xy))
         cells = grid.world_to_cell(positions)
         mine = int(np.flatnonzero(ids == self.id)[0])
+        if self.stage == "ascend":
+            return self._proposal_cell(positions, mine)
         if self.radius is not None:
             return self._ball_cell(cells, mine, grid.world_to_grid(positions))
         r, c = cells[mine]
@@ -276,24 +301,34 @@ class RobotAgent:
                      region, attempts)
 
     def _ball_cell(self, cells: np.ndarray, mine: int, site_rc_all: np.ndarray) -> _Cell:
-        """The robot's range-limited cell, on the window of 2r around it (see the module
-        docstring), from the known sites in that window."""
-        grid = self.grid
-        h_map, w_map = grid.shape
-        reach = int(math.floor(2.0 * self.radius / grid.resolution)) + 1
-        r, c = cells[mine]
-        r0, r1 = max(0, r - reach), min(h_map, r + reach + 1)
-        c0, c1 = max(0, c - reach), min(w_map, c + reach + 1)
-        inside = (cells[:, 0] >= r0) & (cells[:, 0] < r1) & (cells[:, 1] >= c0) & (cells[:, 1] < c1)
-        seeds = np.flatnonzero(inside)
-        free = np.ascontiguousarray(grid.free[r0:r1, c0:c1])
-        labels, dist, waypoints = grow_cells(free, cells[seeds] - [r0, c0], site_rc_all[seeds], self._shift,
-                                             self.settings.centroid == "geodesic", r0, c0, limit=self._limit)
-        me = int(np.flatnonzero(seeds == mine)[0])
-        dijkstra.finalize_distance(dist, labels, grid.resolution, self._shift, 0, len(dist))
-        region = self._region_of(labels, free.shape, r0, c0, me)
-        return _Cell(labels, dist.view(np.float64), waypoints, site_rc_all[seeds], r0, c0, free.shape, me,
+        """The range-limited cell, on the window of 2r around it (see the module docstring)."""
+        win = windows.around(self.grid, cells, mine, int(math.floor(2.0 * self.radius / self.grid.resolution)) + 1)
+        labels, dist, waypoints = windows.grow(self.grid, win, cells, site_rc_all, self.radius,
+                                               self.settings.centroid == "geodesic")
+        region = self._region_of(labels, win.shape, win.row0, win.col0, win.me)
+        return _Cell(labels, dist, waypoints, site_rc_all[win.seeds], win.row0, win.col0, win.shape, win.me,
                      region, 1)
+
+    def _proposal_cell(self, positions: np.ndarray, mine: int) -> _Cell:
+        """The detection ascent's proposal and cell (limited to R + band; gridcov.detection)."""
+        grid = self.grid
+        budget = None if self.settings.max_speed is None else self.settings.max_speed * self.settings.dt
+        p = propose(grid, self._state, self.settings.sensing, positions, mine,
+                    lambda r0, r1, c0, c1: self.knowledge.window(r0, r1, c0, c1, grid.free[r0:r1, c0:c1]), budget)
+        self._proposal = p
+        region = self._region_of(p.labels, p.shape, p.row0, p.col0, p.me)
+        return _Cell(p.labels, p.dist, None, None, p.row0, p.col0, p.shape, p.me, region, 1)
+
+    def _decide(self, t: int) -> bool:
+        """Move this step? Only with a gain above that of every robot it interacts with."""
+        heard, self._proposals = self._proposals, []
+        others = []
+        for j, gain, move, xy, step, delivery in heard:
+            if step == t:
+                self._use(t, self.plan.handover, "proposal", j, delivery, gain)
+                others.append((j, gain, move, np.array(xy)))
+        p = self._proposal
+        return decide(self.id, p.gain, p.moved, self.position, others, self.settings.sensing, self.grid.resolution)
 
     @staticmethod
     def _region_of(labels, shape, r0, c0, me):

@@ -10,6 +10,9 @@ HANDOVER   the mass and count of R_ij = (sender's previous cell) ∩ (recipient'
            and in the sensed mode the density values the sender knows there.
 RELAY      positions the sender heard and forwards: per robot its id, the step the
            position was true at, (x, y) and the radio hops it has taken (25 bytes).
+PROPOSAL   objective="detection": (x, y), the gain of the sender's proposed move and
+           its length (see gridcov.detection).
+STAGE      from the operator, not a robot: the team's next stage begins (1: the ascent).
 
 A region is run-length coded by rows: its bounding box (row, col, rows, cols) and one
 (row offset, first column offset, length) triple per run of consecutive cells, 16-bit
@@ -25,8 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-POSITION, CELL, HANDOVER, RELAY = 1, 2, 3, 4
-KIND_NAMES = {POSITION: "position", CELL: "cell", HANDOVER: "handover", RELAY: "relay"}
+POSITION, CELL, HANDOVER, RELAY, PROPOSAL, STAGE = 1, 2, 3, 4, 5, 6
+KIND_NAMES = {POSITION: "position", CELL: "cell", HANDOVER: "handover", RELAY: "relay", PROPOSAL: "proposal",
+              STAGE: "stage"}
 BROADCAST = 0xFFFFFFFF
 
 _HEADER = struct.Struct("<BIIi")          # kind, sender, recipient, step
@@ -35,6 +39,7 @@ _MASS = struct.Struct("<dI")              # mass, cell count
 _BOX = struct.Struct("<IIIIBI")           # row, col, rows, cols, 16/32-bit runs, run count
 _COUNT = struct.Struct("<I")
 _ENTRY = struct.Struct("<IiddB")          # robot, step, x, y, hops
+_PROPOSAL = struct.Struct("<dddd")        # x, y, gain, move length
 HEADER_BYTES = _HEADER.size
 
 
@@ -91,6 +96,8 @@ class Message:
     region: Region | None = None
     values: np.ndarray | None = None
     entries: tuple | None = None      # RELAY: ((robot, step, (x, y), hops), ...)
+    gain: float | None = None         # PROPOSAL (``mass`` holds the move's length)
+    stage: int | None = None          # STAGE
 
     @property
     def kind_name(self) -> str:
@@ -121,6 +128,15 @@ def relay_message(sender: int, step: int, entries) -> bytes:
                        for j, s, xy, h in entries))
 
 
+def proposal_message(sender: int, step: int, xy, gain: float, move: float) -> bytes:
+    return _HEADER.pack(PROPOSAL, sender, BROADCAST, step) + _PROPOSAL.pack(float(xy[0]), float(xy[1]),
+                                                                             float(gain), float(move))
+
+
+def stage_message(step: int, stage: int) -> bytes:
+    return _HEADER.pack(STAGE, BROADCAST, BROADCAST, step) + bytes([stage])
+
+
 def decode(payload: bytes) -> Message:
     kind, sender, recipient, step = _HEADER.unpack_from(payload, 0)
     at = _HEADER.size
@@ -140,6 +156,11 @@ def decode(payload: bytes) -> Message:
             k = 0 if region is None else region.count
             values = np.frombuffer(payload, dtype="<f8", count=k, offset=at).astype(np.float64)
         return Message(kind, sender, recipient, step, mass=mass, count=count, region=region, values=values)
+    if kind == PROPOSAL:
+        x, y, gain, move = _PROPOSAL.unpack_from(payload, at)
+        return Message(kind, sender, recipient, step, position=(x, y), gain=gain, mass=move)
+    if kind == STAGE:
+        return Message(kind, sender, recipient, step, stage=payload[at])
     if kind == RELAY:
         (n,) = _COUNT.unpack_from(payload, at)
         at += _COUNT.size
@@ -185,4 +206,5 @@ def _decode_region(payload: bytes, at: int):
 
 
 __all__ = ["POSITION", "CELL", "HANDOVER", "RELAY", "BROADCAST", "HEADER_BYTES", "Message", "Region", "trimmed",
-           "position_message", "cell_message", "handover_message", "relay_message", "decode"]
+           "PROPOSAL", "STAGE", "position_message", "cell_message", "handover_message", "relay_message",
+           "proposal_message", "stage_message", "decode"]

@@ -25,7 +25,10 @@ from ..stepping import RunRecord, Step, StopRule, Trajectory, iter_steps
 from ..density import as_density
 from ..errors import GridcovWarning, InputError, describe
 from ..grid import GridMap
+from ..detection import cell_radius, check_objective, required_range
 from ..partition import Partition, geodesic_voronoi
+from ..ranges import exact_range
+from ..sensing import Sensing
 from . import messages as msg
 from .agent import AgentSettings
 from .medium import COUNTERS, LINKS, Medium, PhasePlan
@@ -107,6 +110,9 @@ class DistributedRun(Trajectory):
     timings: dict = field(default_factory=dict)
     stop_reason: str = "steps"
     cycle: tuple | None = None
+    stage_steps: tuple = ()        # as gridcov.CoverageRun
+    detection: np.ndarray | None = None         # (T + 1,) objective="detection": J of the live robots
+    covered_fraction: np.ndarray | None = None  # (T + 1,)
 
     def __repr__(self) -> str:
         per = self.message_summary()
@@ -143,7 +149,7 @@ def verify_provenance(run: DistributedRun) -> list[str]:
                 bad.append(f"{where}: arrived later, at step {d.delivered[0]} phase {d.delivered[1]}")
             m = msg.decode(d.payload)
             said = {"position": m.position, "cell": None if m.region is None else m.region.count,
-                    "handover": m.count}.get(datum, "?")
+                    "handover": m.count, "proposal": m.gain}.get(datum, "?")
             if datum == "position":
                 said = None if said is None else (float(said[0]), float(said[1]))
             elif datum == "relayed position":
@@ -160,7 +166,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         knowledge: str = "known", sensing_radius: float | None = None, prior: float | None = None,
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
         processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
-        hops: int | None = 1) -> DistributedRun:
+        hops: int | None = 1, objective: str = "locational", sensing=None) -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -200,6 +206,12 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         None: as far as the network reaches. With None and a connected communication
         graph every robot knows every position, and the run is ``gridcov.lloyd``'s to
         the bit; where the graph splits, each part works as a team of its own.
+    objective, sensing : str, gridcov.Sensing
+        As :func:`gridcov.lloyd`'s: ``objective="detection"`` spreads the team with
+        Lloyd's law, and once the team has settled the operator starts the ascent of
+        the detection value (see :mod:`gridcov.detection`); each robot then needs the
+        robots within ``gridcov.detection.required_range`` (a warning says when the
+        radio range is shorter), and the run is the centralized one's to the bit.
     radius : float or (N,) array_like, optional
         Range-limited cells, as :func:`gridcov.lloyd`'s ``radius``: a robot computes its
         cell V_i ∩ B(p_i, r) on a window of 2r around it. With ``comm_range`` >= 2r
@@ -252,6 +264,15 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                          f"got {describe(hops)}")
     hops = None if hops is None else int(hops)
     site_radius = radii(radius, "radius", n)
+    if sensing is not None and not isinstance(sensing, Sensing):
+        raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
+    objective = check_objective(objective, sensing, "dijkstra", radius)
+    if objective == "detection":
+        need = required_range(grid, sensing, None if max_speed is None else max_speed * dt)
+        if comm_range < need and hops is not None:
+            warnings.warn(f"comm_range: {comm_range:g} m is less than {need:.4g} m, the range at which every robot "
+                          f"hears all robots its detection ascent depends on: the ascent is no longer exact and "
+                          f"the detection value can fall", GridcovWarning, stacklevel=2)
     if site_radius is not None and comm_range < exact_range(grid, site_radius) and hops is not None:
         warnings.warn(f"comm_range: {comm_range:g} m is less than {exact_range(grid, site_radius):.4g} m (twice the "
                       f"cell radius, plus a cell diagonal: grid distances run from cell centres), the range at "
@@ -263,7 +284,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                       "(see overlap_fraction)", GridcovWarning, stacklevel=2)
 
     settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin,
-                             hops=hops, relay_rounds=n if hops is None else hops)
+                             hops=hops, relay_rounds=n if hops is None else hops, objective=objective,
+                             sensing=sensing)
     state = padded_state(grid.free)
     specs = [{"robot_id": i, "position": pos[i], "grid": grid, "knowledge": knowledge, "phi": phi,
               "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
@@ -275,7 +297,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     t_start = time.perf_counter()
     try:
         out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
-                        record, site_radius, PhasePlan(settings.relay_rounds), hops is None)
+                        record, site_radius, PhasePlan(settings.relay_rounds), hops is None,
+                        sensing if objective == "detection" else None)
         provenance = team.finish() if record else None
     finally:
         team.close()
@@ -288,15 +311,10 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                   "knowledge": knowledge, "sensing_radius": sensing_radius, "prior": prior,
                   "faults": dict(faults), "timeout": timeout, "robots": n, "seed": seed,
                   "processes": processes, "min_margin": min_margin, "radius": radius_setting(site_radius),
-                  "hops": hops},
+                  "hops": hops, "objective": objective,
+                  "sensing": None if sensing is None else {"radius": sensing.radius, "falloff": sensing.falloff,
+                                                           "scale": sensing.scale}},
         **out)
-
-
-def exact_range(grid: GridMap, site_radius) -> float:
-    """The radio range (Euclidean) at which range-limited cells are exact: 2r for the
-    largest radius r, plus a cell's diagonal, since a robot stands up to half a diagonal
-    from the centre of its cell, where its grid distances start."""
-    return 2.0 * float(np.max(site_radius)) + math.sqrt(2.0) * grid.resolution
 
 
 class ObservedTeam:
@@ -306,7 +324,7 @@ class ObservedTeam:
     the robots where they moved themselves."""
 
     def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
-                 plan: PhasePlan = PhasePlan(), flood: bool = False):
+                 plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None):
         self.grid = grid
         self.team = team
         self.medium = medium
@@ -318,16 +336,32 @@ class ObservedTeam:
         self.radius = radius
         self.plan = plan
         self.flood = flood          # relay rounds until no robot has news to pass on
+        self.sensing = sensing      # objective="detection": its model; the team starts by spreading
+        self.stage = "spread" if sensing is not None else None
+        self._announce = False
         self.index = 0
         self.observer_s = 0.0
 
     def _observe(self):
         t0 = time.perf_counter()
         live = np.flatnonzero(self.alive)
-        part = geodesic_voronoi(self.grid, self.positions[live], density=self.phi,
-                                radius=None if self.radius is None else self.radius[live])
+        radius = None if self.radius is None else self.radius[live]
+        if self.stage == "ascend":
+            radius = cell_radius(self.sensing, self.grid.resolution)
+        part = geodesic_voronoi(self.grid, self.positions[live], density=self.phi, radius=radius)
         self.observer_s += time.perf_counter() - t0
         return part
+
+    def next_stage(self) -> bool:
+        """The team settled while spreading: the operator starts the ascent (told to every
+        robot at the start of the next step)."""
+        if self.stage != "spread":
+            return False
+        self.stage, self._announce = "ascend", True
+        return True
+
+    def cost_of(self, partition: Partition) -> float:
+        return partition.cost if self.sensing is None else -self.sensing.detection(partition)
 
     @property
     def partition(self) -> Partition:
@@ -353,6 +387,10 @@ class ObservedTeam:
             if self.flood and plan.is_relay(k) and sent == 0:
                 continue             # nobody had news to pass on: the position phase is over
             due = medium.due(t, k, alive)
+            if k == 0 and self._announce:
+                self._announce = False
+                for i in live:
+                    due.setdefault(int(i), []).append((-1, msg.stage_message(t, 1)))
             replies = self.team.phase(k, t, {int(i): due.get(int(i), []) for i in live})
             sent = 0
             for i in live:
@@ -382,18 +420,19 @@ class ObservedTeam:
             extras["cells"] = tuple(cells)
         self.index += 1
         return Step(index=t, positions=before, goals=goals, new_positions=self.positions.copy(), moved=row["moved"],
-                    paths=(), partition=part, cost=part.cost, extras=extras)
+                    paths=(), partition=part, cost=self.cost_of(part), extras=extras)
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None, plan=PhasePlan(), flood=False):
+              radius=None, plan=PhasePlan(), flood=False, sensing=None):
     n = len(pos)
-    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood)
+    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
-    rule = StopRule(tol, patience, pos, hold=settle_from)
-    steps = RunRecord(pos, tol=tol, patience=patience, keep=("goals",), rule=rule)
-    for _ in iter_steps(world, steps, iterations):
+    rule = StopRule(tol, patience, pos, hold=settle_from, next_stage=world.next_stage if sensing is not None else None)
+    steps = RunRecord(pos, tol=tol, patience=patience, keep=("goals",) if sensing is None else ("goals", "sensing"),
+                      rule=rule)
+    for _ in iter_steps(world, steps, iterations, sensing=sensing):
         pass
 
     def stack(name, dtype=np.float64):
@@ -407,6 +446,8 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
         agent_s=stack("agent"), overlap_fraction=readonly(np.array(steps.extra("overlap"))),
         gap_fraction=readonly(np.array(steps.extra("gap"))), mismatch_fraction=readonly(np.array(steps.extra("mismatch"))),
         known_fraction=stack("known") if knowledge == "sensed" else None,
+        detection=None if sensing is None else readonly(steps.detection),
+        covered_fraction=None if sensing is None else readonly(steps.covered_fraction),
         cells=tuple(steps.extra("cells")) if record else None,
         timings={"observer_s": world.observer_s,
                  "robot_step_median_s": float(np.median(compute[live_steps])) if live_steps.any() else 0.0})

@@ -61,7 +61,8 @@ class Inputs:
         coverage = Coverage(self.grid, positions, density=self.density, method=m.method, centroid=m.centroid,
                             max_speed=team["max_speed"], dt=m.dt, tol=m.tol, patience=m.patience,
                             sensing=self.sensing, weights=start_weights, kind=kind, capacity=team["capacity"],
-                            balance_tol=r.balance_tol, feedforward=m.feedforward, radius=r.radius)
+                            balance_tol=r.balance_tol, feedforward=m.feedforward, radius=r.radius,
+                            objective=m.objective)
         coverage.index = step
         return coverage
 

@@ -8,7 +8,7 @@ import math
 import click
 from click.core import ParameterSource
 
-from ..choices import CENTROID_LAWS, FALLOFFS, METHODS
+from ..choices import CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, METHODS
 
 
 def _sensing(radius, falloff, scale):
@@ -19,6 +19,21 @@ def _sensing(radius, falloff, scale):
     from ..sensing import Sensing
 
     return Sensing(radius, falloff or "exponential", scale)
+
+
+def _law_extra(radius, objective, sensing_radius, method) -> dict:
+    """The range-limited cells and the objective, as Coverage takes them, checked here
+    (before ROS loads)."""
+    extra = {}
+    if radius is not None:
+        if not (radius > 0 and math.isfinite(radius)):
+            raise click.BadParameter(f"expected a number > 0 in metres, got {radius!r}", param_hint="'--radius'")
+        extra["radius"] = radius
+    if objective == "detection":
+        if sensing_radius is None or method != "dijkstra" or radius is not None:
+            raise click.UsageError("--objective detection needs --sensing-radius, Dijkstra cells and no --radius")
+        extra["objective"] = objective
+    return extra
 
 
 def law_options(func):
@@ -35,6 +50,11 @@ def law_options(func):
                      help="Detection falloff with --sensing-radius (default exponential)."),
         click.option("--sensing-scale", type=float, default=None, metavar="M",
                      help="Exponential falloff scale (default radius / 2)."),
+        click.option("--radius", type=float, default=None, metavar="M",
+                     help="Range-limited cells: each robot covers what lies within M metres of it."),
+        click.option("--objective", type=click.Choice(COVERAGE_OBJECTIVES), default="locational", show_default=True,
+                     help="Lloyd's locational cost, or the detection value of --sensing-radius (ascended once "
+                          "the team has settled)."),
     ]
     for option in reversed(options):
         func = option(func)
@@ -74,8 +94,8 @@ def law_options(func):
 @click.option("--use-sim-time", is_flag=True, help="Use /clock (simulation) for rates and timeouts.")
 @click.pass_context
 def ros(ctx, robots, map_path, map_topic, pose_topic, pose_type, goal_topic, frame_id, rate, min_move, timeout,
-        tol, density, density_topic, method, centroid, sensing_radius, falloff, sensing_scale, unknown,
-        largest_component, node_name, use_sim_time):
+        tol, density, density_topic, method, centroid, sensing_radius, falloff, sensing_scale, radius, objective,
+        unknown, largest_component, node_name, use_sim_time):
     """Run the coverage controller as a ROS 2 node: poses in, Nav2 goals out.
 
     Subscribes to the map (/map) and each robot's /NS/amcl_pose; publishes each robot's
@@ -98,6 +118,7 @@ def ros(ctx, robots, map_path, map_topic, pose_topic, pose_type, goal_topic, fra
         return
     if robots is None:
         raise click.UsageError("Missing option '--robots' (robot namespaces, e.g. robot_0,robot_1)")
+    extra = _law_extra(radius, objective, sensing_radius, method)
     from ..ros import require_ros
 
     require_ros("gridcov ros")
@@ -109,7 +130,7 @@ def ros(ctx, robots, map_path, map_topic, pose_topic, pose_type, goal_topic, fra
         goal_topic=goal_topic, frame_id=frame_id, rate=rate, min_move=min_move, timeout=timeout, tol=tol,
         density=density, density_topic=density_topic, method=method, centroid=centroid,
         sensing=_sensing(sensing_radius, falloff, sensing_scale), unknown=unknown,
-        largest_component=largest_component)
+        largest_component=largest_component, extra=extra)
     args = ["gridcov", "--ros-args", "-p", "use_sim_time:=true"] if use_sim_time else None
     check_ros_name(node_name, "--node-name")
     ctx.exit(spin_node(settings, args=args, node_name=node_name,

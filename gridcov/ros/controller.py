@@ -48,13 +48,17 @@ class CoverageLaw:
     def coverage_options(self) -> dict:
         return {"method": self.method, "centroid": self.centroid, "sensing": self.sensing, **self.extra}
 
-    def evaluate(self, grid: GridMap, density, positions) -> Goals:
+    def evaluate(self, grid: GridMap, density, positions, *, ascending: bool = False) -> Goals:
         """Goals for robots at ``positions`` (N, 2) on ``grid`` with ``density`` (an
-        array on the grid as :func:`gridcov.density.as_density` gives, or None)."""
+        array on the grid as :func:`gridcov.density.as_density` gives, or None).
+        ``ascending``: with ``objective="detection"``, the team has settled and ascends
+        the detection value (see :mod:`gridcov.detection`); before, Lloyd's law."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")       # the caller reports snapped poses itself
             used, _, snapped = prepare_sites(grid, positions, snap=True, name="poses")
         team = Coverage(grid, used, density=density, incremental=False, **self.coverage_options())
+        if ascending:
+            team.next_stage()
         part = team.partition
         return Goals(goals=team.goals(part), positions=used, snapped=snapped, partition=part)
 

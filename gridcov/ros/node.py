@@ -88,6 +88,7 @@ class CoverageNode(Node):
         self.density = None
         self.tick = 0
         self.settled = False
+        self._ascending = False    # objective="detection": once settled, the team ascends
         self._still = 0
         self._last_goals: dict = {}
         self._last_labels = None
@@ -164,7 +165,7 @@ class CoverageNode(Node):
         self._last_labels = None
         for robot in self.robots.values():
             robot.sent_goal = None         # every robot gets a goal on the new map
-        self.settled = False
+        self.settled = self._ascending = False
         self._still = 0
         h, w = grid.shape
         self.get_logger().info(f"map {h} x {w} cells at {grid.resolution:g} m, {grid.free_area:.1f} m^2 free")
@@ -246,7 +247,8 @@ class CoverageNode(Node):
             return
         grid = self.grid
         xy = np.array([pose[:2] for _, pose in live])
-        result = self.law.evaluate(grid, self.density, xy)
+        self._ascending = self._ascending or self.settled
+        result = self.law.evaluate(grid, self.density, xy, ascending=self._ascending)
         for (robot, _), snapped in zip(live, result.snapped):
             if snapped and not robot.warned_snap:
                 self.get_logger().warning(f"{robot.name}: pose off the map or on an obstacle; taken at the "

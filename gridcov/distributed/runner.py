@@ -207,7 +207,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         graph every robot knows every position, and the run is ``gridcov.lloyd``'s to
         the bit; where the graph splits, each part works as a team of its own.
     objective, sensing : str, gridcov.Sensing
-        As :func:`gridcov.lloyd`'s: ``objective="detection"`` spreads the team with
+        As :func:`gridcov.lloyd`'s (with a sensing model the run reports ``detection``
+        and ``covered_fraction`` per step): ``objective="detection"`` spreads the team with
         Lloyd's law, and once the team has settled the operator starts the ascent of
         the detection value (see :mod:`gridcov.detection`); each robot then needs the
         robots within ``gridcov.detection.required_range`` (a warning says when the
@@ -297,8 +298,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     t_start = time.perf_counter()
     try:
         out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
-                        record, site_radius, PhasePlan(settings.relay_rounds), hops is None,
-                        sensing if objective == "detection" else None)
+                        record, site_radius, PhasePlan(settings.relay_rounds), hops is None, sensing,
+                        objective == "detection")
         provenance = team.finish() if record else None
     finally:
         team.close()
@@ -324,7 +325,7 @@ class ObservedTeam:
     the robots where they moved themselves."""
 
     def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
-                 plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None):
+                 plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None, ascend: bool = False):
         self.grid = grid
         self.team = team
         self.medium = medium
@@ -336,8 +337,8 @@ class ObservedTeam:
         self.radius = radius
         self.plan = plan
         self.flood = flood          # relay rounds until no robot has news to pass on
-        self.sensing = sensing      # objective="detection": its model; the team starts by spreading
-        self.stage = "spread" if sensing is not None else None
+        self.sensing = sensing
+        self.stage = "spread" if ascend else None     # objective="detection": spread, then ascend
         self._announce = False
         self.index = 0
         self.observer_s = 0.0
@@ -361,7 +362,7 @@ class ObservedTeam:
         return True
 
     def cost_of(self, partition: Partition) -> float:
-        return partition.cost if self.sensing is None else -self.sensing.detection(partition)
+        return -self.sensing.detection(partition) if self.stage is not None else partition.cost
 
     @property
     def partition(self) -> Partition:
@@ -424,12 +425,12 @@ class ObservedTeam:
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None, plan=PhasePlan(), flood=False, sensing=None):
+              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False):
     n = len(pos)
-    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing)
+    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing, ascend)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
-    rule = StopRule(tol, patience, pos, hold=settle_from, next_stage=world.next_stage if sensing is not None else None)
+    rule = StopRule(tol, patience, pos, hold=settle_from, next_stage=world.next_stage if ascend else None)
     steps = RunRecord(pos, tol=tol, patience=patience, keep=("goals",) if sensing is None else ("goals", "sensing"),
                       rule=rule)
     for _ in iter_steps(world, steps, iterations, sensing=sensing):

@@ -369,13 +369,21 @@ class Coverage:
         gains = np.array([p.gain for p in proposals])
         return goals, new, moved, tuple(paths), {"gain": np.where(movers, gains, 0.0), "movers": movers}
 
-    def next_stage(self) -> bool:
-        """The stop rule fired: go on to the ascent if the team was spreading."""
-        if self.stage != "spread":
-            return False
-        self.stage = "ascend"
-        self._partition = None
-        return True
+    @property
+    def stages(self) -> int:
+        """How many stages a run of this controller has (the detection objective: 2)."""
+        return 2 if self.objective == "detection" else 1
+
+    def next_stage(self) -> None:
+        """Go on from spreading to the ascent (objective="detection")."""
+        if self.stage == "spread":
+            self.stage = "ascend"
+            self._partition = None
+
+    def enter_stage(self, k: int) -> None:
+        """Be in stage ``k`` of the run (the record's; see gridcov.stepping)."""
+        if k >= 1:
+            self.next_stage()
 
     def cost_of(self, partition: Partition) -> float:
         """What this controller minimises at a partition: H (H_r with a radius), or minus
@@ -390,8 +398,7 @@ class Coverage:
     def record(self) -> RunRecord:
         """A new record of a run from the current positions, with this team's stop rule
         (``tol``, ``patience``): give it to :meth:`iter_steps`."""
-        rule = StopRule(self.tol, self.patience, self._positions, start_state=self._state_key(),
-                        next_stage=self.next_stage if self.stage == "spread" else None)
+        rule = StopRule(self.tol, self.patience, self._positions, start_state=self._state_key(), stages=self.stages)
         return RunRecord(self._positions, tol=self.tol, patience=self.patience, rule=rule)
 
     def iter_steps(self, iterations: int, record: RunRecord | None = None) -> Iterator[Step]:

@@ -9,7 +9,9 @@ Everything that steps a team until it stops goes through :func:`iter_steps`:
 Contract:
 
 * a team may say what it minimises with ``cost_of(partition)`` (the detection
-  objective: minus the detection value); otherwise the cost is the partition's;
+  objective: minus the detection value); otherwise the cost is the partition's; a team
+  that works in stages has ``enter_stage(k)``, called with the record's stage before
+  each step (so a resumed record puts the team back in its stage);
 * a :class:`RunRecord` holds the start and, per step, what :class:`Step` says; index t
   of its positions and costs is the state after t steps; the cost, sensing values and
   timing of a step are recorded in one place (:meth:`RunRecord.add`), and the stopping
@@ -103,14 +105,14 @@ class StopRule:
     * otherwise the run goes on until its step budget ends.
 
     During the first ``hold`` steps the team may neither settle nor end in a cycle (a
-    distributed team that has not heard of a fault yet). A team that works in stages
-    gives ``next_stage``: called when the rule fires, it returns True when a new stage
-    begins (the rule then starts afresh from there) and False when there is none left.
+    distributed team that has not heard of a fault yet). A run of ``stages`` stages (the
+    detection objective: spread, then ascend) goes on to the next stage where the rule
+    would fire, and starts the rule afresh there; ``stage`` says which one it is in.
     Feed it every step with :meth:`update`; it returns True when the run should stop.
     """
 
     def __init__(self, tol: float, patience: int, start, *, min_period: int = 2, hold: int = 0, key=None,
-                 start_state: bytes | None = None, next_stage=None):
+                 start_state: bytes | None = None, stages: int = 1):
         self.tol = tol
         self.patience = patience
         self.min_period = min_period
@@ -121,7 +123,8 @@ class StopRule:
         self.cycle: tuple | None = None     # (step it returned to, period)
         self.start_state = start_state
         self._seen = {self._state(start, start_state): 0}
-        self._next_stage = next_stage
+        self.stages = stages
+        self.stage = 0
         self.stage_steps: list[int] = []    # the steps after which a new stage began
 
     def _state(self, positions, state: bytes | None):
@@ -148,8 +151,9 @@ class StopRule:
         return False
 
     def _stop(self, positions, state) -> bool:
-        if self._next_stage is None or not self._next_stage():
+        if self.stage + 1 >= self.stages:
             return True
+        self.stage += 1
         self.stage_steps.append(self.steps)
         self.still, self.cycle = 0, None
         self._seen = {self._state(positions, state): self.steps}
@@ -197,12 +201,12 @@ class RunRecord:
     """
 
     def __init__(self, start, *, tol: float, patience: int, keep=DETAILS, rule: StopRule | None = None,
-                 keep_best_partition: bool = False):
+                 keep_best_partition: bool = False, stages: int = 1):
         unknown = set(keep) - set(DETAILS)
         if unknown:
             raise ValueError(f"keep: expected some of {', '.join(DETAILS)}, got {sorted(unknown)}")
         self.keep = frozenset(keep)
-        self.rule = rule if rule is not None else StopRule(tol, patience, start)
+        self.rule = rule if rule is not None else StopRule(tol, patience, start, stages=stages)
         self._positions = [np.array(start, dtype=np.float64)]
         self._costs: list[float] = []
         self._moved: list[np.ndarray] = []
@@ -398,7 +402,10 @@ def iter_steps(team, record: RunRecord, iterations: int, *, sensing=None) -> Ite
     A record that is already stopped or finished takes no step; the final partition is
     still the team's, at its current positions.
     """
+    enter_stage = getattr(team, "enter_stage", None)     # a team that works in stages
     while not record.finished and not record.stopped and record.steps < iterations:
+        if enter_stage is not None:
+            enter_stage(record.rule.stage)
         t0 = time.perf_counter()
         step = team.step()
         seconds = time.perf_counter() - t0

@@ -220,3 +220,32 @@ def test_scenario_and_cli_objective(tmp_path, capsys):
     assert summary["scenario"]["motion"]["objective"] == "detection"
     assert summary["final_cost"] == -summary["final_detection"]
     assert main(["run", str(MAPS / "u_passage.yaml"), "--objective", "nope", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_a_detection_run_interrupted_in_its_ascent_resumes_exactly(tmp_path):
+    """gridcov run's record keeps the stage: interrupted after the ascent began, the run
+    resumes into the ascent and ends as the uninterrupted one, equal to gridcov.lloyd."""
+    from gridcov.runner import RunInterrupted, resume_run, run_scenario
+    from gridcov.scenario import Scenario
+
+    s = Scenario.for_map(MAPS / "office.yaml", robots={"count": 8, "seed": 2},
+                         motion={"objective": "detection", "iterations": 80}, sensing={"radius": 1.5, "falloff": "none"},
+                         output={"animation": False})
+    full = run_scenario(s, tmp_path / "full")
+    switch = full.coverage.stage_steps[0]
+    assert full.coverage.steps > switch + 2
+
+    def hook(event, done, total, detail):
+        if event == "step" and done == switch + 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted):
+        run_scenario(s, tmp_path / "cut", progress=hook)
+    resumed = resume_run(tmp_path / "cut")
+    np.testing.assert_array_equal(resumed.coverage.positions, full.coverage.positions)
+    np.testing.assert_array_equal(resumed.coverage.detection, full.coverage.detection)
+    assert resumed.coverage.stage_steps == full.coverage.stage_steps
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    direct = gridcov.lloyd(grid, full.coverage.positions[0], sensing=Sensing(1.5, "none"), objective="detection",
+                           iterations=80, max_speed=1.0)
+    np.testing.assert_array_equal(direct.positions, full.coverage.positions)

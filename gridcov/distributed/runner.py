@@ -353,13 +353,11 @@ class ObservedTeam:
         self.observer_s += time.perf_counter() - t0
         return part
 
-    def next_stage(self) -> bool:
-        """The team settled while spreading: the operator starts the ascent (told to every
-        robot at the start of the next step)."""
-        if self.stage != "spread":
-            return False
-        self.stage, self._announce = "ascend", True
-        return True
+    def enter_stage(self, k: int) -> None:
+        """The team settled while spreading (stage 1 of the record): the operator starts
+        the ascent, told to every robot at the start of this step."""
+        if k >= 1 and self.stage == "spread":
+            self.stage, self._announce = "ascend", True
 
     def cost_of(self, partition: Partition) -> float:
         return -self.sensing.detection(partition) if self.stage is not None else partition.cost
@@ -430,7 +428,7 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
     world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing, ascend)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
-    rule = StopRule(tol, patience, pos, hold=settle_from, next_stage=world.next_stage if ascend else None)
+    rule = StopRule(tol, patience, pos, hold=settle_from, stages=2 if ascend else 1)
     steps = RunRecord(pos, tol=tol, patience=patience, keep=("goals",) if sensing is None else ("goals", "sensing"),
                       rule=rule)
     for _ in iter_steps(world, steps, iterations, sensing=sensing):

@@ -135,7 +135,7 @@ def resume_run(out_dir, *, scenario: Scenario | None = None, progress: Progress 
         inputs = prepare(saved, source=str(out / "summary.json"))
         summary.update(inputs=inputs.info, start=inputs.start)
     motion = saved.motion
-    record = load_record(out / "run.npz", motion.tol, motion.patience) if (out / "run.npz").exists() \
+    record = load_record(out / "run.npz", motion.tol, motion.patience, inputs.stages) if (out / "run.npz").exists() \
         else _new_record(inputs)
     summary.setdefault("sessions", []).append({"started": utc_now(), "from_step": record.steps})
     if command is not None:

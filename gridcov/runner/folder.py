@@ -197,14 +197,14 @@ def _unhex(text: str) -> bytes | None:
     return None if text == "-" else bytes.fromhex(text)
 
 
-def load_record(path: Path, tol: float, patience: int) -> RunRecord:
-    """The record ``run.npz`` holds, its stop rule replayed step by step."""
+def load_record(path: Path, tol: float, patience: int, stages: int = 1) -> RunRecord:
+    """The record ``run.npz`` holds, its stop rule (of ``stages`` stages) replayed step by step."""
     with np.load(path, allow_pickle=False) as z:
         data = {k: z[k] for k in z.files}
     positions = data["positions"]
     start_state = _unhex(str(data["start_state"])) if "start_state" in data else None
     record = RunRecord(positions[0], tol=tol, patience=patience,
-                       rule=StopRule(tol, patience, positions[0], start_state=start_state))
+                       rule=StopRule(tol, patience, positions[0], start_state=start_state, stages=stages))
     n = positions.shape[1]
     idx, pts = data["path_index"], data["path_points"]
     det, cov = data["detection"], data["covered_fraction"]

@@ -43,6 +43,11 @@ class Inputs:
         """The density field at ``t`` seconds (None: uniform)."""
         return self.density.at(self.grid, t) if isinstance(self.density, MovingDensity) else self.density
 
+    @property
+    def stages(self) -> int:
+        """Stages of a run (objective="detection": spread, then ascend)."""
+        return 2 if self.plan is None and self.scenario.motion.objective == "detection" else 1
+
     def controller(self, positions, *, step: int = 0, weights=None) -> Coverage | Drive:
         """The controller with the scenario's settings, at ``positions``: Lloyd's
         (:class:`Coverage`), or with ``[deploy]`` the drive to the planned deployment

@@ -122,7 +122,7 @@ def read_run(run_dir) -> tuple[Inputs, RunRecord, dict]:
     if inputs is None or not (out / "run.npz").exists():
         raise ResumeError(f"{out}: the run stopped before its first step; nothing to draw")
     motion = scenario.motion
-    return inputs, load_record(out / "run.npz", motion.tol, motion.patience), summary
+    return inputs, load_record(out / "run.npz", motion.tol, motion.patience, inputs.stages), summary
 
 
 def render_run(run_dir, out_dir=None, *, output: OutputSpec | None = None, overwrite: bool = False,

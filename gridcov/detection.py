@@ -199,5 +199,5 @@ def schedule(positions, proposals, sensing, resolution) -> np.ndarray:
                      for i, p in enumerate(proposals)], dtype=bool)
 
 
-__all__ = ["Proposal", "propose", "check_objective", "decide", "schedule", "required_range", "cell_radius", "window_reach",
-           "SHELL_CELLS", "TRIALS", "GAIN_TOL"]
+__all__ = ["Proposal", "propose", "check_objective", "decide", "schedule", "required_range", "cell_radius",
+           "window_reach", "SHELL_CELLS", "TRIALS", "GAIN_TOL"]

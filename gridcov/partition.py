@@ -5,11 +5,8 @@ Dijkstra on the 8-connected no-corner-cutting grid (``method="dijkstra"``), by f
 marching, whose distances approximate the Euclidean length of the shortest free path
 (``method="fmm"``), or exactly that length by the any-angle engine (``"anyangle"``).
 
-Range-limited cells (``radius=r``, Cortés, Martínez and Bullo 2005): a site's cell is
-the part of its geodesic cell within distance r of it, V_i ∩ B(p_i, r). The fronts stop
-at r, so the work falls with r; what lies farther than r from every site is unassigned
-(label -1) and reported (``uncovered_area``, ``uncovered_mass``). Within r the labels
-and distances are those of the unlimited partition (bit for bit with Dijkstra).
+Range-limited cells (``radius=r``): V_i ∩ B(p_i, r), the fronts stopped at r; what lies
+beyond every radius is unassigned and reported (see :mod:`gridcov.ranges`).
 
 Ties go to the lowest site index. Two sites in one cell: Dijkstra gives it to the lower
 index (the other's is empty until it moves); fmm and anyangle, from exact positions, share it.
@@ -167,17 +164,11 @@ class Partition:
     @functools.cached_property
     def cost(self) -> float:
         """The locational cost H = sum_i integral over V_i of d(q, p_i)^2 phi(q) dq; for
-        range-limited cells H_r = sum_i integral over V_i ∩ B(p_i, r) of d^2 phi plus r^2
-        times the uncovered mass (the largest radius when they differ), which the
-        move-to-centroid law decreases (Cortés, Martínez and Bullo 2005)."""
+        range-limited cells H_r: over V_i ∩ B(p_i, r), plus r^2 (the largest r) times the
+        uncovered mass (Cortés, Martínez and Bullo 2005)."""
         if self.radius is None:
             return float(self.cell_cost.sum())
-        return float(self.cell_cost.sum() + self.outside_weight * self.uncovered_mass)
-
-    @property
-    def outside_weight(self) -> float:
-        """What H_r charges per unit of uncovered mass: r^2 (0 without a radius)."""
-        return 0.0 if self.radius is None else float(self.radius.max()) ** 2
+        return float(self.cell_cost.sum() + float(self.radius.max()) ** 2 * self.uncovered_mass)
 
     @functools.cached_property
     def _uncovered(self) -> tuple[int, float]:
@@ -186,7 +177,7 @@ class Partition:
 
     @property
     def uncovered_cells(self) -> int:
-        """Reachable free cells farther than its radius from every site (0 without one)."""
+        """Reachable free cells beyond every site's radius (0 without one)."""
         return self._uncovered[0]
 
     @property
@@ -305,12 +296,11 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
         marching and "anyangle" each site runs alone. See
         :mod:`gridcov.weighted` for the method and its cost.
     radius : float or (N,) array_like, optional
-        Range-limited cells: each site's cell is the part of its geodesic cell within
-        this many metres of it (one radius, or one per site); cells beyond every site's
-        radius are unassigned. None or inf: no limit (the plain partition, bit for bit).
-        The fronts stop at the largest radius; with radii that differ, a cell owned by a
-        site farther than that site's radius is then cut off. With weights the weighted
-        cell is cut at the radius afterwards (exact: ``distance`` is to the owner).
+        Range-limited cells: the part of each site's cell within this many metres of it
+        (one radius, or one per site; the fronts stop at the largest, and with radii that
+        differ a cell beyond its own site's radius is cut off); cells beyond every radius
+        are unassigned. None or inf: no limit (the plain partition, bit for bit). Weighted
+        cells are cut at the radius afterwards (exact: ``distance`` is to the owner).
 
     Returns
     -------
@@ -362,19 +352,16 @@ def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoi
     cut = ranges.dijkstra_cutoff(site_radius, grid.resolution, dijkstra.fixed_point_shift(grid.free_count))
     dist, labels, waypoints, shift = dijkstra_state(grid, pts, cells, want_waypoints, limit=cut)
     dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, dist.shape[0])
-    dist = dist.view(np.float64)
     if site_radius is not None and site_radius.min() < site_radius.max():
-        ranges.clip(labels, dist, site_radius)
-    return labels, dist, waypoints
+        ranges.clip(labels, dist.view(np.float64), site_radius)
+    return labels, dist.view(np.float64), waypoints
 
 
 def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool,
              site_radius: np.ndarray | None = None):
     """Fast marching from sites at world points ``pts``: flat padded labels (int32),
     travel times (float64 metres) and first waypoints or None (see
-    gridcov._kernels.fmm). With ``site_radius`` the fronts stop a few cells beyond the
-    largest radius (so that the march order within it is the unlimited one) and what
-    lies beyond each site's radius is then unassigned."""
+    gridcov._kernels.fmm); with ``site_radius``, cells limited as gridcov.ranges says."""
     h, w = grid.shape
     pw = w + 2
     state = common.padded_state(grid.free)  # 0 obstacle, 1 free = FAR

@@ -5,7 +5,9 @@ A range-limited cell is V_i ∩ B(p_i, r_i) (Cortés, Martínez and Bullo, ESAIM
 2005). The engines stop at the largest radius: every cell within it then has its
 unlimited label and distance (a shortest path to a cell within r runs through cells
 within r, and no site nearer to it is farther than r). With radii that differ, a cell
-whose nearest site lies beyond that site's own radius is cut off afterwards.
+whose nearest site lies beyond that site's own radius is cut off afterwards. Fast
+marching stops a few cells beyond the largest radius, so that its march order within
+it is the unlimited one.
 """
 
 from __future__ import annotations

@@ -6,9 +6,8 @@ A scenario is a validated, immutable :class:`Scenario`, built from a TOML file
 :meth:`Scenario.with_overrides` (how command-line options override a file).
 
 The file's sections and keys are listed, with their defaults, in README ("Scenario
-files"); ``SCHEMA`` below is what checks them, key by key.
-
-Errors name the file, the section and the key, what was expected and what was given:
+files"); ``SCHEMA`` below checks them, key by key. Errors name the file, the section and
+the key, what was expected and what was given:
 ``paper.toml: [motion] max_speed: expected a number > 0 or "unlimited", got 'fast'``.
 """
 
@@ -180,8 +179,7 @@ class Scenario:
         known = set(SCHEMA) | set(TOP_LEVEL)
         for key in data:
             if key not in known:
-                raise ScenarioError(f"{source}: unknown key {key!r}; expected some of "
-                                    f"{', '.join(sorted(known))}")
+                raise ScenarioError(f"{source}: unknown key {key!r}; expected some of {', '.join(sorted(known))}")
         top = {}
         for key, check in TOP_LEVEL.items():
             if key in data:
@@ -198,8 +196,7 @@ class Scenario:
             values = {}
             for key, raw in table.items():
                 if key not in checks:
-                    raise ScenarioError(f"{source}: [{name}] unknown key {key!r}; expected one of "
-                                        f"{', '.join(checks)}")
+                    raise ScenarioError(f"{source}: [{name}] unknown key {key!r}; expected one of {', '.join(checks)}")
                 if raw is None:     # JSON null from summary.json: the default
                     continue
                 value = check_key(checks[key], raw, source, name, key)
@@ -285,14 +282,13 @@ class Scenario:
                 raise ScenarioError(f"{source}: [density] {f.name}: not used with kind = \"{d.kind}\"")
         r = self.robots
         if isinstance(r.start, tuple) and len(r.start) != r.count:
-            raise ScenarioError(f"{source}: [robots] count: {r.count} robots but start lists "
-                                f"{len(r.start)} positions")
+            raise ScenarioError(f"{source}: [robots] count: {r.count} robots but start lists {len(r.start)} positions")
         check_team(self, source)
-        detection_ok = (self.sensing is not None and self.motion.method == "dijkstra" and r.radius is None
-                        and r.cells == "plain" and not r.balance)
-        if self.motion.objective == "detection" and not detection_ok:
-            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], Dijkstra, plain '
-                                f'cells and no radius')
+        m = self.motion
+        if m.objective == "detection" and (self.sensing is None or m.method != "dijkstra" or r.radius
+                                           or r.cells != "plain" or r.balance):
+            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], Dijkstra, plain cells '
+                                f'and no radius')
         if isinstance(r.radius, tuple) and len(r.radius) != r.count:
             raise ScenarioError(f"{source}: [robots] radius: expected one radius per robot ({r.count}), "
                                 f"got {len(r.radius)}")
@@ -331,10 +327,7 @@ class Scenario:
 
     def computation(self) -> dict:
         """The parts that decide the result (everything but ``[output]``, names and text)."""
-        data = self.to_dict()
-        for key in (OUTPUT_SECTION, "name", "description"):
-            data.pop(key, None)
-        return data
+        return {k: v for k, v in self.to_dict().items() if k not in (OUTPUT_SECTION, "name", "description")}
 
     def step_of(self, time_s: float) -> int:
         """The step index at a time in seconds."""
@@ -342,11 +335,9 @@ class Scenario:
 
 
 def _plain(value):
-    if isinstance(value, Path):
-        return str(value)
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
-    return value
+    return str(value) if isinstance(value, Path) else value
 
 
 def check_key(check, raw, source, section, key):
@@ -384,8 +375,7 @@ def load_scenario(path) -> Scenario:
 
 
 def check_value(section: str, key: str, raw):
-    """Check one value as the file would (for command-line options); raises ValueError
-    with what was expected."""
+    """Check one value as the file would (command-line options); ValueError says what was expected."""
     try:
         return SCHEMA[section][1][key](raw)
     except Expected as exc:

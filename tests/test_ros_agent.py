@@ -68,8 +68,10 @@ def test_lockstep_agents_equal_the_in_process_run(ros_env, tmp_path):
     start = np.array([[0.325, 0.225], [0.525, 0.275], [0.275, 0.675], [0.725, 0.475]])
     team = [f"robot_{i}" for i in range(len(start))]
     steps, comm_range, speed = 12, 1.0, 0.4
+    # the ROS agents forget a silent neighbour after 3 steps (--neighbour-timeout), as a
+    # robot on a real radio would; the simulated perfect radio's default is 0
     reference = gridcov.distributed.run(grid, start, iterations=steps, comm_range=comm_range, max_speed=speed,
-                                        record=True, tol=0.0)
+                                        record=True, tol=0.0, timeout=3)
     spin = Spinner(ros_env)
     from rclpy.node import Node
 

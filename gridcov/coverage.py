@@ -27,20 +27,19 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
 from typing import Iterator
 
 import numpy as np
 
 from ._kernels.common import padded_state
 from ._validate import choice, finite_real, positive_int, positive_number, radii, radius_setting, readonly
-from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, balanced_from, check_capacity, check_speeds
+from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, check_capacity, check_speeds
 from .choices import CENTROID_LAWS, FEEDFORWARDS, METHODS, START_MODES
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
 from .incremental import IncrementalPartition
-from .detection import cell_radius, check_objective, propose, schedule
+from .detection import ascent_step, cell_radius, check_objective
 from .motion import FreePaths, geodesic_gradient, gradient_step, move, project_goals, project_to_cells, walk
 from .moving import as_moving, field_key
 from .tracking import feedforward_goals
@@ -49,101 +48,8 @@ from .weighted import KINDS, all_equal, check_weights
 from .sites import prepare_sites
 from .sensing import Sensing, check_partition
 from .starts import resolve_start, start_positions
+from .coverage_run import CoverageRun
 from .stepping import RunRecord, Step, StopRule, Trajectory, iter_steps
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class CoverageRun(Trajectory):
-    """A whole run. Index t of ``positions`` and ``costs`` is the state after t steps.
-
-    Attributes
-    ----------
-    grid : GridMap
-    positions : (T + 1, N, 2) ndarray
-        World metres after each step (row 0: the start).
-    costs : (T + 1,) ndarray
-        The locational cost H at each state (H_r with a radius; minus the detection
-        value with ``objective="detection"``).
-    goals : (T, N, 2) ndarray
-        Each robot's goal at each step.
-    moved : (T, N) ndarray
-        Metres each robot travelled at each step.
-    paths : tuple
-        Per step, a tuple of (k, 2) polylines, one per robot.
-    partition : Partition
-        The partition at the final positions.
-    converged : bool
-    converged_step : int or None
-        The first step from which no robot moved more than ``tol``.
-    best_step : int
-        The step with the lowest H (``best_cost``, ``best_positions``).
-    dt : float
-        Seconds per step.
-    detection, covered_fraction : (T + 1,) ndarray or None
-        With a :class:`gridcov.Sensing` model, its values at each state.
-    settings, timings : dict
-        The controller's settings; seconds spent.
-    stop_reason : str
-        ``"settled"``, ``"cycle"`` (see :class:`gridcov.stepping.StopRule`) or ``"steps"``;
-        ``stop_words`` says it in words.
-    cycle : (int, int) or None
-        (the step the robots came back to, the period) when cycling.
-    stage_steps : tuple
-        ``objective="detection"``: the step after which the ascent began.
-
-    ``run.plot()`` draws the end of the run (a matplotlib figure).
-    """
-
-    grid: GridMap
-    positions: np.ndarray
-    costs: np.ndarray
-    goals: np.ndarray
-    moved: np.ndarray
-    paths: tuple
-    partition: Partition
-    converged: bool
-    converged_step: int | None
-    best_step: int
-    dt: float
-    detection: np.ndarray | None = None
-    covered_fraction: np.ndarray | None = None
-    settings: dict = field(default_factory=dict)
-    timings: dict = field(default_factory=dict)
-    stop_reason: str = "steps"
-    cycle: tuple | None = None
-    weights: np.ndarray | None = None   # (T + 1, N) the cells' weights at each state (weighted cells)
-    shares: np.ndarray | None = None    # (T + 1, N) each robot's share of the mass (weighted cells)
-    targets: np.ndarray | None = None   # (N,) the shares balancing aims at (with capacities)
-    stage_steps: tuple = ()
-
-    def plot(self, **kwargs):
-        """A matplotlib figure of the run's end: the final partition, the robots, their
-        goals, starts and trails (keywords as :func:`gridcov.render.partition_figure`)."""
-        from .render import run_figure
-
-        return run_figure(self, **kwargs)
-
-    @classmethod
-    def from_record(cls, record: RunRecord, grid: GridMap, dt: float, *, sensing: bool, settings: dict,
-                    timings: dict, final_weights=None, balancer=None) -> "CoverageRun":
-        """The run a finished record describes; ``sensing``: whether it has sensing values;
-        ``final_weights``: the weights of the final state, for a weighted team."""
-        weighted = {}
-        if final_weights is not None:
-            final = record.final_partition
-            weighted = dict(weights=readonly(np.array(record.extra("weights") + [final_weights])),
-                            shares=readonly(np.array(record.extra("shares") + [final.mass / final.mass.sum()])),
-                            targets=None if balancer is None else readonly(balancer.target_mass(final) / final.mass.sum()))
-        return cls(grid=grid, dt=dt, paths=record.paths, settings=settings, timings=timings,
-                   detection=readonly(record.detection) if sensing else None,
-                   covered_fraction=readonly(record.covered_fraction) if sensing else None,
-                   **record.run_fields(), **weighted)
-
-    @property
-    def balanced_step(self) -> int | None:
-        """The first step from which every share stayed within the run's ``balance_tol``
-        (1 %) of its target (with capacities), else None."""
-        return balanced_from(self.shares, self.targets, self.settings.get("balance_tol", DEFAULT_TOL))
 
 
 class Coverage:
@@ -306,7 +212,7 @@ class Coverage:
         """Partition, goals, one move (and the weights' update). Returns what happened."""
         part = self.partition
         if self.stage == "ascend":
-            goals, new, moved, paths, extras = self._ascend()
+            goals, new, moved, paths = self._ascend()
         else:
             goals = self.goals(part)
             free = None
@@ -315,10 +221,9 @@ class Coverage:
                     self._free_paths = FreePaths(self.grid)
                 free = self._free_paths
             new, moved, paths = move(part, self._positions, goals, self._budget(), self._state, free)
-            extras = {}
         before_positions = self._positions
         changed = not np.array_equal(new, self._positions)
-        adapting = False
+        extras, adapting = {}, False
         if self._weights is not None:
             extras = {"weights": self._weights, "shares": readonly(part.mass / part.mass.sum())}
         before = self.density if self._moving is not None else None
@@ -349,25 +254,8 @@ class Coverage:
                 (b"" if self._moving is None else field_key(self.density)))
 
     def _ascend(self):
-        """One step of the detection ascent (see gridcov.detection): every robot's
-        proposal, and the moves of those whose gain beats their interacting neighbours'."""
-        pos = self._positions
-        budget = self._budget()
-        proposals = [propose(self.grid, self._state, self.sensing, pos, i,
-                             lambda r0, r1, c0, c1: self.density[r0:r1, c0:c1],
-                             budget if budget is None or np.ndim(budget) == 0 else float(budget[i]))
-                     for i in range(len(pos))]
-        movers = schedule(pos, proposals, self.sensing, self.grid.resolution)
-        new = pos.copy()
-        goals = pos.copy()
-        moved = np.zeros(len(pos))
-        paths = []
-        for i, p in enumerate(proposals):
-            if movers[i]:
-                new[i], goals[i], moved[i] = p.position, p.goal, p.moved
-            paths.append(readonly(p.path.copy() if movers[i] else pos[i:i + 1].copy()))
-        gains = np.array([p.gain for p in proposals])
-        return goals, new, moved, tuple(paths), {"gain": np.where(movers, gains, 0.0), "movers": movers}
+        """One step of the detection ascent (see gridcov.detection.ascent_step)."""
+        return ascent_step(self.grid, self._state, self.sensing, self._positions, self.density, self._budget())
 
     @property
     def stages(self) -> int:

@@ -199,5 +199,23 @@ def schedule(positions, proposals, sensing, resolution) -> np.ndarray:
                      for i, p in enumerate(proposals)], dtype=bool)
 
 
-__all__ = ["Proposal", "propose", "check_objective", "decide", "schedule", "required_range", "cell_radius",
+def ascent_step(grid, state, sensing, positions, density, budget):
+    """One centralized step of the ascent: every robot's proposal (``budget``: metres per
+    step, one for all or one per robot, or None) and the moves of the robots
+    :func:`schedule` lets go. Returns (goals, new positions, metres moved, paths)."""
+    proposals = [propose(grid, state, sensing, positions, i, lambda r0, r1, c0, c1: density[r0:r1, c0:c1],
+                         budget if budget is None or np.ndim(budget) == 0 else float(budget[i]))
+                 for i in range(len(positions))]
+    movers = schedule(positions, proposals, sensing, grid.resolution)
+    new, goals, moved, paths = positions.copy(), positions.copy(), np.zeros(len(positions)), []
+    for i, p in enumerate(proposals):
+        if movers[i]:
+            new[i], goals[i], moved[i] = p.position, p.goal, p.moved
+        path = p.path.copy() if movers[i] else positions[i:i + 1].copy()
+        path.flags.writeable = False
+        paths.append(path)
+    return goals, new, moved, tuple(paths)
+
+
+__all__ = ["Proposal", "propose", "ascent_step", "check_objective", "decide", "schedule", "required_range", "cell_radius",
            "window_reach", "SHELL_CELLS", "TRIALS", "GAIN_TOL"]

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 import gridcov
-from gridcov import partition as partition_module
+from gridcov import halves
 from gridcov import GridMap, InputError, SiteError, geodesic_voronoi, synthetic
 
 from conftest import MAPS
@@ -376,7 +376,7 @@ def test_two_core_split_equals_one_core(seed, where, n):
         gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS = 0, 1
         one = geodesic_voronoi(grid, sites)
         gridcov.config.THREADS = 2
-        with mock.patch.object(partition_module, "_split_state", wraps=partition_module._split_state) as split:
+        with mock.patch.object(halves, "split_state", wraps=halves.split_state) as split:
             two = geodesic_voronoi(grid, sites)
         assert split.call_count == 1
     finally:

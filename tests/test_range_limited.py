@@ -47,8 +47,9 @@ def test_dijkstra_limited_matches_scipy(case, r, per_site):
     assert part.uncovered_cells + part.unreachable_cells + int((part.labels >= 0).sum()) == int(free.sum())
 
 
-@pytest.mark.parametrize("method", ["dijkstra", "fmm"])
-@pytest.mark.parametrize("name", ["office.yaml", "maze.yaml", "ros/willow_2010/willow-2010-02-18-0.10.yaml"])
+@pytest.mark.parametrize("method,name", [(m, n) for m in ("dijkstra", "fmm") for n in (
+    "office.yaml", "maze.yaml", "ros/willow_2010/willow-2010-02-18-0.10.yaml")] + [
+    ("anyangle", "office.yaml"), ("anyangle", "maze.yaml")])
 def test_limited_is_the_unlimited_partition_cut_at_r(method, name):
     """Within r every label and distance is the unlimited one, to the bit, on both engines
     (fast marching stops its fronts a few cells past r, so its march order within r is
@@ -70,6 +71,25 @@ def test_limited_is_the_unlimited_partition_cut_at_r(method, name):
         np.testing.assert_array_equal(part.distance, np.where(keep, full.distance, np.inf))
         inside = part.flat_labels >= 0
         np.testing.assert_array_equal(part.flat_first_waypoint[:, inside], full.flat_first_waypoint[:, inside])
+
+
+@pytest.mark.parametrize("method", ["dijkstra", "fmm", "anyangle"])
+@pytest.mark.parametrize("kind", ["power", "multiplicative"])
+def test_weighted_limited_cells_are_the_weighted_cells_cut_at_r(method, kind):
+    """Weighted cells with a radius: V_i^w ∩ B(p_i, r_i), the weighted partition cut where
+    the distance to its own site passes that site's radius."""
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    sites = gridcov.start_positions(grid, 8, "random", seed=3)
+    weights = np.linspace(-2.0, 3.0, 8) if kind == "power" else np.linspace(0.6, 1.5, 8)
+    full = geodesic_voronoi(grid, sites, method=method, weights=weights, kind=kind)
+    for radius in (1.5, np.linspace(1.0, 3.0, 8)):
+        part = geodesic_voronoi(grid, sites, method=method, weights=weights, kind=kind, radius=radius)
+        own = np.broadcast_to(radius, (8,))[np.maximum(full.labels, 0)]
+        keep = full.distance <= own
+        assert (~keep & (full.labels >= 0)).any() and keep.any()
+        np.testing.assert_array_equal(part.labels, np.where(keep, full.labels, -1))
+        np.testing.assert_array_equal(part.distance, np.where(keep, full.distance, np.inf))
+        assert part.uncovered_cells == int((~keep & (full.labels >= 0)).sum())
 
 
 @pytest.mark.parametrize("method", ["dijkstra", "fmm"])

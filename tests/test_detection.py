@@ -200,6 +200,23 @@ def test_bad_objective_arguments(kwargs, text):
             distributed.run(grid, [[1.0, 1.0], [3.0, 3.0]], **kwargs)
 
 
+@pytest.mark.parametrize("extra,given", [
+    (dict(weights=[0.0, 1.0]), "weights"),
+    (dict(capacity=[1.0, 2.0]), "capacity"),
+    (dict(weights=[1.0, 1.2], kind="multiplicative", capacity=[1.0, 2.0]), "weights, capacity"),
+    ("moving", "a moving density"),
+])
+def test_detection_refuses_weighted_cells_and_moving_densities(extra, given):
+    """The ascent works on plain cells of one density: anything else is one line naming it."""
+    grid = synthetic.empty_square(4.0, 0.1)
+    if extra == "moving":
+        extra = dict(density=gridcov.moving.MovingGaussians([[0.5, 0.5], [3.5, 3.5]], sigma=0.5))
+    with pytest.raises(InputError) as caught:
+        gridcov.Coverage(grid, [[1.0, 1.0], [3.0, 3.0]], sensing=Sensing(1.0), objective="detection", **extra)
+    assert str(caught.value) == f'objective: "detection" runs on plain cells of a fixed density, got {given}'
+    gridcov.Coverage(grid, [[1.0, 1.0], [3.0, 3.0]], sensing=Sensing(1.0), **extra)   # fine for Lloyd
+
+
 def test_scenario_and_cli_objective(tmp_path, capsys):
     from gridcov.cli import main
     from gridcov.scenario import Scenario, ScenarioError

@@ -142,7 +142,7 @@ CONDITIONS = (("clean", {}), ("20 % loss", dict(loss=0.2)), ("delay 0-2", dict(d
 
 
 def sweep_data(iterations=100, robots=12, maps=(("office", MAPS / "office.yaml"), ("Willow", WILLOW)),
-               conditions=CONDITIONS, ranges=RANGES):
+               conditions=CONDITIONS, ranges=RANGES, modes=MODES):
     """rows: (map, condition, mode, range, cost / centralized, overlap max, overlap end, settled step)."""
     rows = []
     for label, path in maps:
@@ -150,7 +150,7 @@ def sweep_data(iterations=100, robots=12, maps=(("office", MAPS / "office.yaml")
         start = gridcov.start_positions(grid, robots, "random", seed=0)
         central = gridcov.lloyd(grid, start, max_speed=1.0, iterations=iterations)
         for cname, ckw in conditions:
-            for mode, mkw in MODES:
+            for mode, mkw in modes:
                 for c in ranges:
                     kw = dict(max_speed=1.0, iterations=iterations, comm_range=c, seed=1, **mkw, **ckw)
                     if mode == "range-limited":
@@ -182,7 +182,7 @@ def sweep(lines, plot: Path | None = None, **kw):
             ranges = sorted(dict.fromkeys(r[3] for r in sel))
             lines += [f"### {label}, {cname}", "", "| mode | " + " | ".join(f"{c:g} m" for c in ranges) + " |",
                       "|---|" + "---|" * len(ranges)]
-            for mode, _ in MODES:
+            for mode in dict.fromkeys(r[2] for r in sel):
                 cells = []
                 for c in ranges:
                     (r,) = [x for x in sel if x[2] == mode and x[3] == c]
@@ -231,7 +231,7 @@ def hotspots(grid):
                                             sigma=0.12 * min(w, h), baseline=0.05)
 
 
-def detection_table(lines, iterations=300):
+def detection_table(lines, iterations=300, falloffs=("exponential", "linear", "none")):
     t0 = time.perf_counter()
     lines += ["## The detection objective against plain Lloyd", "",
               "The same start, 1 m/s, 1 s steps, Dijkstra cells. `objective=\"detection\"` runs plain Lloyd until "
@@ -248,16 +248,18 @@ def detection_table(lines, iterations=300):
     for grid, name, dens, n, start_mode, R in cases:
         phi = hotspots(grid) if dens == "hotspots" else None
         start = gridcov.start_positions(grid, n, start_mode, seed=0)
-        for falloff in ("exponential", "linear", "none"):
+        for falloff in falloffs:
             sensing = gridcov.Sensing(R, falloff)
             kw = dict(density=phi, sensing=sensing, max_speed=1.0, iterations=iterations)
-            plain = gridcov.lloyd(grid, start, **kw)
             run = gridcov.lloyd(grid, start, objective="detection", **kw)
+            # the first stage is plain Lloyd to the bit (tests/test_detection.py), and plain
+            # Lloyd stops where it settles: its final values are the run's at the switch
             switch = run.stage_steps[0] if run.stage_steps else run.steps
+            lloyd_det, lloyd_cov = run.detection[switch], run.covered_fraction[switch]
             taken = int(np.count_nonzero(run.moved[switch:] > 0))
-            lines.append(f"| {name} | {dens} | {n} | {R:g} | {falloff} | {plain.detection[-1]:.4g} | "
-                         f"{run.detection[-1]:.4g} | {100 * (run.detection[-1] / plain.detection[-1] - 1):+.2f} % | "
-                         f"{100 * plain.covered_fraction[-1]:.2f} % | {100 * run.covered_fraction[-1]:.2f} % | "
+            lines.append(f"| {name} | {dens} | {n} | {R:g} | {falloff} | {lloyd_det:.4g} | "
+                         f"{run.detection[-1]:.4g} | {100 * (run.detection[-1] / lloyd_det - 1):+.2f} % | "
+                         f"{100 * lloyd_cov:.2f} % | {100 * run.covered_fraction[-1]:.2f} % | "
                          f"{run.steps - switch} | {taken} |")
             print(f"  {name} {dens} R={R} {falloff}: {lines[-1]}", file=sys.stderr, flush=True)
     lines += ["", f"{load()}; {time.perf_counter() - t0:.0f} s.", ""]
@@ -272,7 +274,21 @@ def main(argv=None):
     parser.add_argument("--only", choices=sorted(SECTIONS), action="append")
     parser.add_argument("--out", type=Path, help="also write the markdown here (refuses to overwrite)")
     parser.add_argument("--plot", type=Path, help="with the sweep: draw the README's figure here")
+    parser.add_argument("--ranges", help="sweep: radio ranges in metres, comma-separated (default: 1-12 m)")
+    parser.add_argument("--conditions", help=f"sweep: some of {', '.join(n for n, _ in CONDITIONS)}, comma-separated")
+    parser.add_argument("--modes", help=f"sweep: some of {', '.join(n for n, _ in MODES)}, comma-separated")
+    parser.add_argument("--falloffs", default="exponential,linear,none", help="detection: falloffs, comma-separated")
     args = parser.parse_args(argv)
+    sweep_kw = {}
+    if args.ranges:
+        sweep_kw["ranges"] = tuple(float(c) for c in args.ranges.split(","))
+    for option, table, key in ((args.conditions, CONDITIONS, "conditions"), (args.modes, MODES, "modes")):
+        if option:
+            names = option.split(",")
+            unknown = sorted(set(names) - {n for n, _ in table})
+            if unknown:
+                parser.error(f"--{key}: expected some of {', '.join(n for n, _ in table)}, got {', '.join(unknown)}")
+            sweep_kw[key] = tuple(entry for entry in table if entry[0] in names)
     if args.out and args.out.exists():
         parser.error(f"--out: {args.out} exists; remove it or choose another path")
     report = ["# Range-limited cells, relay and the detection objective", ""]
@@ -281,7 +297,9 @@ def main(argv=None):
         t0 = time.perf_counter()
         lines = []
         if name == "sweep":
-            sweep(lines, plot=args.plot)
+            sweep(lines, plot=args.plot, **sweep_kw)
+        elif name == "detection":
+            detection_table(lines, falloffs=tuple(args.falloffs.split(",")))
         else:
             SECTIONS[name](lines)
         print("\n".join(lines), flush=True)

@@ -1,7 +1,8 @@
 """Benchmark section "anyangle": the exact any-angle engine against scipy's csgraph solve
 (the 8-connected graph, its build timed apart and not counted), gridcov's own Dijkstra and
 fast marching, on the cases issue 14 names: the office 1024 x 1024 with 64 sites and the
-bundled Nav2 warehouse with 64 sites. Also one core against two, how many bundles the flood
+bundled Nav2 warehouse with 64 sites; medians and minimums of interleaved repeats, with the
+load average before and after. Also one core against two, how many bundles the flood
 processes per free cell, and the working memory per cell.
 
     python -m benchmarks --only anyangle
@@ -20,7 +21,7 @@ from gridcov._kernels import anyangle_grid as counters
 from gridcov._memory import partition_bytes
 
 from . import peers
-from .suite import REAL_MAPS, sites_on, synthetic_map, timed
+from .suite import REAL_MAPS, sites_on, synthetic_map, timed_spread
 
 
 def case(label: str, grid, n_sites: int, repeats: int) -> dict:
@@ -36,7 +37,10 @@ def case(label: str, grid, n_sites: int, repeats: int) -> dict:
         "fmm": lambda: gridcov.geodesic_voronoi(grid, sites, method="fmm"),
         "scipy_solve": lambda: peers.scipy_partition(graph, grid.shape, cells),
     }
-    t = timed(funcs, repeats)
+    load_before = os.getloadavg()[0]
+    spread = timed_spread(funcs, repeats)
+    t = {k: med for k, (_, med) in spread.items()}
+    best = {k: low for k, (low, _) in spread.items()}
     stats = np.zeros(counters.N_STATS, dtype=np.int64)
     anyangle.run(grid, sites, False, stats)
     free = grid.free_count
@@ -44,7 +48,9 @@ def case(label: str, grid, n_sites: int, repeats: int) -> dict:
     return {"case": label, "cells": h * w, "free_cells": free, "sites": n_sites,
             "corners": anyangle.count_corners(grid), "scipy_graph_build_s": build,
             **{f"{k}_s": v for k, v in t.items()},
+            **{f"{k}_min_s": v for k, v in best.items()},
             "anyangle_vs_scipy_solve": t["scipy_solve"] / t["anyangle"],
+            "anyangle_vs_scipy_solve_of_minimums": best["scipy_solve"] / best["anyangle"],
             "anyangle_one_core_vs_scipy_solve": t["scipy_solve"] / t["anyangle_one_core"],
             "two_cores_vs_one": t["anyangle_one_core"] / t["anyangle"],
             "anyangle_vs_dijkstra": t["anyangle"] / t["dijkstra"],
@@ -53,7 +59,8 @@ def case(label: str, grid, n_sites: int, repeats: int) -> dict:
             "pruned_per_free_cell": stats[counters.STAT_PRUNED] / free,
             "late_per_free_cell": stats[counters.STAT_LATE] / free,
             "estimated_bytes_per_cell": partition_bytes(grid, "anyangle", None, False) / (h * w),
-            "load_average": " ".join(f"{x:.1f}" for x in os.getloadavg())}
+            "load_average": " ".join(f"{x:.1f}" for x in os.getloadavg()),
+            "load_before": round(load_before, 1)}
 
 
 def section_anyangle(quick: bool, repeats: int) -> list:

@@ -55,6 +55,12 @@ def sites_on(grid, n: int, seed: int = 0):
 
 def timed(funcs: dict, repeats: int) -> dict:
     """Median seconds of each function, interleaved round by round, after a warm-up."""
+    return {k: med for k, (_, med) in timed_spread(funcs, repeats).items()}
+
+
+def timed_spread(funcs: dict, repeats: int) -> dict:
+    """(minimum, median) seconds of each function, as :func:`timed`. On a shared machine
+    the minimum is the figure least disturbed by other work; the median is the headline."""
     for f in funcs.values():
         f()
     times = {k: [] for k in funcs}
@@ -63,7 +69,7 @@ def timed(funcs: dict, repeats: int) -> dict:
             t = time.perf_counter()
             f()
             times[k].append(time.perf_counter() - t)
-    return {k: float(np.median(v)) for k, v in times.items()}
+    return {k: (float(np.min(v)), float(np.median(v))) for k, v in times.items()}
 
 
 # -- partitions ------------------------------------------------------------------------------

@@ -167,23 +167,33 @@ class Solution:
         return self.grid.grid_to_world(rc)
 
 
+def site_vertices(grid, pts: np.ndarray):
+    """(rows, cols) of world points in the kernel's vertex coordinates: cell (r, c) spans
+    [r, r + 1] x [c, c + 1]."""
+    return (grid.shape[0] - (pts[:, 1] - grid.origin[1]) / grid.resolution,
+            (pts[:, 0] - grid.origin[0]) / grid.resolution)
+
+
 def run(grid, pts: np.ndarray, want_waypoints: bool, stats: np.ndarray | None = None,
-        split: bool | None = None):
+        split: bool | None = None, site_vertex=None):
     """Labels (int32), distances (float64 metres), optional first waypoints (flat and
     padded) and the :class:`TautPaths` for sites at world points ``pts`` (which must lie
     in free cells).
 
     ``split``: flood the two halves of the map on two threads and join them with a
     fix-up flood (None: when the map is large and two cores are free). The result is
-    the same to the bit. ``stats``, when given, receives the N_STATS counters."""
-    sol = solve(grid, pts, want_waypoints, split=split)
+    the same to the bit. ``stats``, when given, receives the N_STATS counters.
+    ``site_vertex``: the sites' (row, col) vertex coordinates, given instead of computed
+    from ``pts`` (a window passes the map's minus its integer offset, which is exact, so
+    that window and map compute every length from the same differences, to the bit)."""
+    sol = solve(grid, pts, want_waypoints, split=split, site_vertex=site_vertex)
     if stats is not None:
         stats[:] = sol.stats
     return sol.labels, sol.distance, sol.waypoints, TautPaths(grid, sol.pivot, sol.pivots, len(pts))
 
 
 def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | None = None,
-          probe_points=None) -> Solution:
+          probe_points=None, site_vertex=None) -> Solution:
     """The flood on the whole map (see :func:`run`), with exact distances to
     ``probe_points`` (world, in free cells) too; probes run on one core."""
     h, w = grid.shape
@@ -208,9 +218,10 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     probes = Probes(grid, probe_points)
     flags[probes.cell] |= PROBE
     # sites in vertex coordinates: cell (r, c) spans [r, r + 1] x [c, c + 1]
-    if n_sites:
-        py[:n_sites] = h - (pts[:, 1] - grid.origin[1]) / grid.resolution
-        px[:n_sites] = (pts[:, 0] - grid.origin[0]) / grid.resolution
+    if site_vertex is not None:
+        py[:n_sites], px[:n_sites] = site_vertex
+    elif n_sites:
+        py[:n_sites], px[:n_sites] = site_vertices(grid, pts)
     D = np.full(n_pivots, np.inf)
     D[:n_sites] = 0.0
     plab = np.full(n_pivots, -1, dtype=np.int32)

@@ -64,7 +64,8 @@ from .. import windows
 from ..detection import decide, propose
 from ..motion import geodesic_gradient, project_goals, walk
 from ..partition import cell_moments, centroids_from_moments, grow_cells
-from . import messages as msg
+from . import anyangle_window as window, messages as msg
+from .bounds import octile
 from .medium import PhasePlan
 from .messages import Region, trimmed
 
@@ -76,6 +77,7 @@ class AgentSettings:
     dt: float = 1.0
     timeout: int = 3            # a neighbour whose news is older than this many steps is forgotten
     min_margin: int = 8         # cells of window around the previous cell, at least
+    method: str = "dijkstra"    # or "anyangle": exact cells, certified in anyangle_window
     hops: int | None = 1        # radio hops a position may travel (None: no limit)
     relay_rounds: int = 1       # radio rounds of the position phase
     objective: str = "locational"
@@ -287,16 +289,21 @@ class RobotAgent:
             inside = (cells[:, 0] >= r0) & (cells[:, 0] < r1) & (cells[:, 1] >= c0) & (cells[:, 1] < c1)
             free = np.ascontiguousarray(grid.free[r0:r1, c0:c1])
             seeds = np.flatnonzero(inside)
-            labels, dist, waypoints = grow_cells(free, cells[seeds] - [r0, c0], site_rc_all[seeds],
-                                                 self._shift, want_waypoints, r0, c0)
             me = int(np.flatnonzero(seeds == mine)[0])
             whole = r0 == 0 and c0 == 0 and r1 == h_map and c1 == w_map
-            region = self._certified_region(labels, dist, free, r0, c0, me, cells[~inside])
+            if self.settings.method == "anyangle":      # exact cells, in metres already
+                labels, dist, waypoints, region = window.grow(grid, positions, inside, mine, (r0, r1, c0, c1),
+                                                              want_waypoints)
+            else:
+                labels, dist, waypoints = grow_cells(free, cells[seeds] - [r0, c0], site_rc_all[seeds],
+                                                     self._shift, want_waypoints, r0, c0)
+                region = self._certified_region(labels, dist, free, r0, c0, me, cells[~inside])
             if region is not False:
                 break
             assert not whole, "the whole map has no edge and seeds every site: it always passes"
             margin *= 2
-        dijkstra.finalize_distance(dist, labels, grid.resolution, self._shift, 0, len(dist))
+        if dist.dtype == np.int64:      # Dijkstra's fixed point
+            dijkstra.finalize_distance(dist, labels, grid.resolution, self._shift, 0, len(dist))
         return _Cell(labels, dist.view(np.float64), waypoints, site_rc_all[seeds], r0, c0, free.shape, me,
                      region, attempts)
 
@@ -348,7 +355,7 @@ class RobotAgent:
         if len(rows) == 0:
             return None
         cols = np.flatnonzero(mine.any(axis=0))
-        a0, a1, b0, b1 = rows[0], rows[-1], cols[0], cols[-1]
+        box = a0, a1, b0, b1 = rows[0], rows[-1], cols[0], cols[-1]
         radius = dis[mine].max()
         edge_r, edge_c = [], []
         if r0 > 0:
@@ -369,21 +376,14 @@ class RobotAgent:
                 return False                                     # (i)
             reached = lab[er, ec] >= 0
             er, ec = er[reached], ec[reached]
-            bound = dis[er, ec] + self._octile(er, ec, a0, a1, b0, b1)
+            bound = dis[er, ec] + octile(er, ec, *box, self._one, self._diagonal)
             if len(bound) and bound.min() <= radius:
                 return False                                     # (ii)
         if len(outside_cells):
-            far = self._octile(outside_cells[:, 0] - r0, outside_cells[:, 1] - c0, a0, a1, b0, b1)
+            far = octile(outside_cells[:, 0] - r0, outside_cells[:, 1] - c0, *box, self._one, self._diagonal)
             if far.min() <= radius:
                 return False                                     # (iii)
         return Region(r0 + int(a0), c0 + int(b0), np.ascontiguousarray(mine[a0:a1 + 1, b0:b1 + 1]))
-
-    def _octile(self, rr, cc, a0, a1, b0, b1):
-        """Fixed-point octile distance from cells to the box rows a0..a1, cols b0..b1: no
-        path on the grid between them is shorter."""
-        dr = np.maximum(0, np.maximum(a0 - rr, rr - a1)).astype(np.int64)
-        dc = np.maximum(0, np.maximum(b0 - cc, cc - b1)).astype(np.int64)
-        return np.maximum(dr, dc) * self._one + np.minimum(dr, dc) * (self._diagonal - self._one)
 
     def _radius_cells(self, cell: _Cell) -> float:
         if cell.region is None:

@@ -31,6 +31,9 @@ from ..sensing import Sensing
 from . import messages as msg
 from .agent import AgentSettings
 from .medium import LINKS, Medium, PhasePlan
+
+# fast marching has no window certificate (its values depend on the whole front's order)
+DISTRIBUTED_METHODS = ("dijkstra", "anyangle")
 from .processes import ProcessTeam
 from .result import DistributedRun, verify_provenance
 from .team import InProcessTeam, build_agent
@@ -44,11 +47,12 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         knowledge: str = "known", sensing_radius: float | None = None, prior: float | None = None,
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
         processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
-        hops: int | None = 1, objective: str = "locational", sensing=None) -> DistributedRun:
+        hops: int | None = 1, objective: str = "locational", sensing=None,
+        method: str = "dijkstra") -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
-    Parameters (as :func:`gridcov.lloyd` where they share a name; Dijkstra cells only)
+    Parameters (as :func:`gridcov.lloyd` where they share a name)
     ----------
     comm_range : float
         Metres within which a robot hears another (inf: everyone).
@@ -78,6 +82,11 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         :func:`verify_provenance` and tests; memory grows with the run).
     min_margin : int
         Cells of window, at least, around a robot's previous cell.
+    method : {"dijkstra", "anyangle"}
+        The robots' cells: Dijkstra's, or the exact any-angle ones (each certified on its
+        window, see :mod:`gridcov.distributed.anyangle_window`; not with ``radius`` or the
+        detection objective); the observer's cost uses the same. Robots walk down their
+        window's distances either way.
     hops : int or None
         Relaying: positions travel up to ``hops`` radio hops within the position phase
         (1: only what a robot hears itself), stamped with the step they were true at;
@@ -145,7 +154,11 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     site_radius = radii(radius, "radius", n)
     if sensing is not None and not isinstance(sensing, Sensing):
         raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
-    objective = check_objective(objective, sensing, "dijkstra", radius)
+    method = choice(method, "method", DISTRIBUTED_METHODS)
+    if method == "anyangle" and site_radius is not None:
+        raise InputError(f'radius: range-limited distributed cells are Dijkstra\'s; with method="anyangle" leave '
+                         f'radius out, got {describe(radius)}')
+    objective = check_objective(objective, sensing, method, radius)
     if objective == "detection":
         need = required_range(grid, sensing, None if max_speed is None else max_speed * dt)
         if comm_range < need and hops is not None:
@@ -164,7 +177,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
 
     settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin,
                              hops=hops, relay_rounds=n if hops is None else hops, objective=objective,
-                             sensing=sensing)
+                             sensing=sensing, method=method)
     state = padded_state(grid.free)
     specs = [{"robot_id": i, "position": pos[i], "grid": grid, "knowledge": knowledge, "phi": phi,
               "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
@@ -177,7 +190,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     try:
         out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
                         record, site_radius, PhasePlan(settings.relay_rounds), hops is None, sensing,
-                        objective == "detection")
+                        objective == "detection", method)
         provenance = team.finish() if record else None
     finally:
         team.close()
@@ -190,7 +203,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                   "knowledge": knowledge, "sensing_radius": sensing_radius, "prior": prior,
                   "faults": dict(faults), "timeout": timeout, "robots": n, "seed": seed,
                   "processes": processes, "min_margin": min_margin, "radius": radius_setting(site_radius),
-                  "hops": hops, "objective": objective,
+                  "hops": hops, "objective": objective, "method": method,
                   "sensing": None if sensing is None else {"radius": sensing.radius, "falloff": sensing.falloff,
                                                            "scale": sensing.scale}},
         **out)
@@ -203,8 +216,10 @@ class ObservedTeam:
     the robots where they moved themselves."""
 
     def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
-                 plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None, ascend: bool = False):
+                 plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None, ascend: bool = False,
+                 method: str = "dijkstra"):
         self.grid = grid
+        self.method = method
         self.team = team
         self.medium = medium
         self.positions = positions.copy()
@@ -227,7 +242,8 @@ class ObservedTeam:
         radius = None if self.radius is None else self.radius[live]
         if self.stage == "ascend":
             radius = cell_radius(self.sensing, self.grid.resolution)
-        part = geodesic_voronoi(self.grid, self.positions[live], density=self.phi, radius=radius)
+        part = geodesic_voronoi(self.grid, self.positions[live], density=self.phi, radius=radius,
+                                method=self.method)
         self.observer_s += time.perf_counter() - t0
         return part
 
@@ -301,9 +317,10 @@ class ObservedTeam:
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False):
+              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method="dijkstra"):
     n = len(pos)
-    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing, ascend)
+    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing, ascend,
+                         method)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
     rule = StopRule(tol, patience, pos, hold=settle_from, stages=2 if ascend else 1)

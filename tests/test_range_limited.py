@@ -207,7 +207,8 @@ def test_radius_inf_is_plain_lloyd_to_the_bit():
 
 
 @pytest.mark.parametrize("method,centroid", [("dijkstra", "projected"), ("dijkstra", "geodesic"),
-                                             ("fmm", "projected")])
+                                             ("fmm", "projected"), ("anyangle", "projected"),
+                                             ("anyangle", "geodesic")])
 def test_limited_goals_are_the_limited_cells_centroids(method, centroid):
     """Each goal is its limited cell's centroid (kept in the cell), and the robots end
     every step in free space, on a non-convex map."""

@@ -141,8 +141,10 @@ MODES = (("direct", dict(hops=1)), ("hops 2", dict(hops=2)), ("hops 4", dict(hop
 CONDITIONS = (("clean", {}), ("20 % loss", dict(loss=0.2)), ("delay 0-2", dict(delay=(0, 2))))
 
 
-def sweep_data(iterations=100, robots=12, maps=(("office", MAPS / "office.yaml"), ("Willow", WILLOW)),
-               conditions=CONDITIONS, ranges=RANGES, modes=MODES):
+SWEEP_MAPS = (("office", MAPS / "office.yaml"), ("Willow", WILLOW))
+
+
+def sweep_data(iterations=100, robots=12, maps=SWEEP_MAPS, conditions=CONDITIONS, ranges=RANGES, modes=MODES):
     """rows: (map, condition, mode, range, cost / centralized, overlap max, overlap end, settled step)."""
     rows = []
     for label, path in maps:
@@ -277,12 +279,14 @@ def main(argv=None):
     parser.add_argument("--ranges", help="sweep: radio ranges in metres, comma-separated (default: 1-12 m)")
     parser.add_argument("--conditions", help=f"sweep: some of {', '.join(n for n, _ in CONDITIONS)}, comma-separated")
     parser.add_argument("--modes", help=f"sweep: some of {', '.join(n for n, _ in MODES)}, comma-separated")
+    parser.add_argument("--maps", help="sweep: some of office, Willow, comma-separated")
     parser.add_argument("--falloffs", default="exponential,linear,none", help="detection: falloffs, comma-separated")
     args = parser.parse_args(argv)
     sweep_kw = {}
     if args.ranges:
         sweep_kw["ranges"] = tuple(float(c) for c in args.ranges.split(","))
-    for option, table, key in ((args.conditions, CONDITIONS, "conditions"), (args.modes, MODES, "modes")):
+    for option, table, key in ((args.conditions, CONDITIONS, "conditions"), (args.modes, MODES, "modes"),
+                               (args.maps, SWEEP_MAPS, "maps")):
         if option:
             names = option.split(",")
             unknown = sorted(set(names) - {n for n, _ in table})

@@ -58,8 +58,9 @@ def main(argv=None) -> int:
     reach = max(16.0, detection.required_range(grid, sensing, 1.0))
     plain = distributed.run(grid, start, comm_range=reach, sensing=sensing, **kw)
     ascent = distributed.run(grid, start, comm_range=reach, sensing=sensing, objective="detection", **kw)
+    began = f"from step {ascent.stage_steps[0]}" if ascent.stage_steps else "(not begun: Lloyd did not settle)"
     print(f"detection value (R = 1 m, step falloff: the covered area) at {reach:g} m range: plain Lloyd "
-          f"{plain.detection[-1]:.2f} m^2, with the ascent from step {ascent.stage_steps[0]} "
+          f"{plain.detection[-1]:.2f} m^2, with the ascent {began} "
           f"{ascent.detection[-1]:.2f} m^2 ({100 * (ascent.detection[-1] / plain.detection[-1] - 1):+.1f} %)")
     return 0
 

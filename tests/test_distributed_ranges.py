@@ -192,3 +192,15 @@ def test_bad_hops(hops, shown):
     with pytest.raises(gridcov.InputError) as caught:
         distributed.run(grid, [[1.0, 1.0], [3.0, 3.0]], hops=hops)
     assert str(caught.value) == f"hops: expected an integer >= 1, or None (as far as the network reaches), got {shown}"
+
+
+def test_the_example_runs(capsys):
+    """examples/distributed_ranges.py, briefly: it prints every mode and the ascent line."""
+    import runpy
+
+    example = runpy.run_path(str(MAPS.parent / "examples" / "distributed_ranges.py"), run_name="example")
+    assert example["main"](["--robots", "4", "--iterations", "5", "--range", "3"]) == 0
+    out = capsys.readouterr().out
+    for words in ("direct (hears 3 m only)", "relayed (hops=None", "range-limited (r = 1.46 m)",
+                  "to the bit: True", "detection value"):
+        assert words in out

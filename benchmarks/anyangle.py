@@ -21,7 +21,7 @@ from gridcov._kernels import anyangle_grid as counters
 from gridcov._memory import partition_bytes
 
 from . import peers
-from .suite import REAL_MAPS, sites_on, synthetic_map, timed_spread
+from .suite import REAL_MAPS, load_fields, sites_on, synthetic_map, timed
 
 
 def case(label: str, grid, n_sites: int, repeats: int) -> dict:
@@ -38,9 +38,8 @@ def case(label: str, grid, n_sites: int, repeats: int) -> dict:
         "scipy_solve": lambda: peers.scipy_partition(graph, grid.shape, cells),
     }
     load_before = os.getloadavg()[0]
-    spread = timed_spread(funcs, repeats)
-    t = {k: med for k, (_, med) in spread.items()}
-    best = {k: low for k, (low, _) in spread.items()}
+    timing = timed(funcs, repeats)
+    t, best = timing.median, timing.best
     stats = np.zeros(counters.N_STATS, dtype=np.int64)
     anyangle.run(grid, sites, False, stats)
     free = grid.free_count
@@ -60,7 +59,7 @@ def case(label: str, grid, n_sites: int, repeats: int) -> dict:
             "late_per_free_cell": stats[counters.STAT_LATE] / free,
             "estimated_bytes_per_cell": partition_bytes(grid, "anyangle", None, False) / (h * w),
             "load_average": " ".join(f"{x:.1f}" for x in os.getloadavg()),
-            "load_before": round(load_before, 1)}
+            "load_before": round(load_before, 1), **load_fields(timing.load, threads=timing.threads)}
 
 
 def section_anyangle(quick: bool, repeats: int) -> list:

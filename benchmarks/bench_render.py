@@ -25,7 +25,7 @@ from gridcov.encode import AnimationWriter
 from gridcov.run_pictures import RunPictures
 
 from . import peers
-from .suite import ROOT, sites_on, synthetic_map, timed
+from .suite import ROOT, load_fields, measured, sites_on, synthetic_map, timed
 
 WAREHOUSE = ROOT / "maps/ros/nav2_warehouse/warehouse.yaml"
 
@@ -72,15 +72,17 @@ def frame_case(n_cells: int, robots: int, repeats: int, steps: int = 12) -> dict
                     writer._video.write(p[:, :, ::-1])
                     mp4_times.append(time.perf_counter() - t)
         writer.abort()
-    t = timed({"draw": lambda: renderer.draw(last.partition.labels, **kwargs), "matplotlib": matplotlib_frame},
-              repeats)
+    timing = timed({"draw": lambda: renderer.draw(last.partition.labels, **kwargs), "matplotlib": matplotlib_frame},
+                   repeats)
+    t = timing.best
     gif_s = float(np.median(gif_times))
     mp4_s = float(np.median(mp4_times)) if mp4_times else float("nan")
     total = t["draw"] + gif_s + (mp4_s if mp4_times else 0.0)
     return {"case": f"office {n_cells}x{n_cells}, {robots} robots", "cells": grid.shape[0] * grid.shape[1],
             "frame px": f"{renderer.size[1]}x{renderer.size[0]}", "draw ms": 1e3 * t["draw"],
             "gif ms": 1e3 * gif_s, "mp4 ms": 1e3 * mp4_s, "frames/s": 1.0 / total,
-            "matplotlib ms": 1e3 * t["matplotlib"], "draw speed-up": t["matplotlib"] / t["draw"]}
+            "matplotlib ms": 1e3 * t["matplotlib"], "draw speed-up": t["matplotlib"] / t["draw"],
+            **load_fields(timing.load, threads=timing.threads)}
 
 
 def warehouse_case(robots: int = 100, iterations: int = 300, rounds: int = 3) -> dict:
@@ -116,10 +118,14 @@ def warehouse_case(robots: int = 100, iterations: int = 300, rounds: int = 3) ->
                 "frames": pics.frames if pics else 0}
 
     run("none")                                     # compile and cache warm-up
-    runs = {m: [] for m in ("none", "serial", "thread")}
-    for _ in range(rounds):                         # interleaved: the same load for every mode
-        for mode in runs:
-            runs[mode].append(run(mode))
+    def interleaved():                              # the same load for every mode
+        runs = {m: [] for m in ("none", "serial", "thread")}
+        for _ in range(rounds):
+            for mode in runs:
+                runs[mode].append(run(mode))
+        return runs
+
+    runs, load = measured(interleaved)
     med = lambda mode, key: float(np.median([r[key] for r in runs[mode]]))
     cpu = {k: float(np.median([r["cpu"][k] for r in runs["thread"]])) for k in runs["thread"][0]["cpu"]}
     drawing = sum(cpu.values())
@@ -130,7 +136,7 @@ def warehouse_case(robots: int = 100, iterations: int = 300, rounds: int = 3) ->
             "of which frames s": cpu["frames_s"], "stills s": cpu["stills_s"], "plots s": cpu["plots_s"],
             "setup s": cpu["setup_s"], "drawing / steps": drawing / steps_alone,
             "wall s, no pictures": med("none", "wall_s"), "wall s, pictures in turn": med("serial", "wall_s"),
-            "wall s, pictures on a thread": med("thread", "wall_s")}
+            "wall s, pictures on a thread": med("thread", "wall_s"), **load_fields(load)}
 
 
 def section_render(quick: bool, repeats: int) -> list:

@@ -49,15 +49,24 @@ def row_chunks(n_rows: int, chunk_rows: int | None = None) -> list[tuple[int, in
     return [(start, min(start + step, n_rows)) for start in range(0, n_rows, step)]
 
 
-def map_tasks(func, items) -> list:
+def map_tasks(func, items, cells: int | None = None) -> list:
     """``[func(item) for item in items]``, on the worker threads when there is more than
-    one item and more than one worker; results come back in order."""
+    one item and more than one worker, and the work spans at least
+    ``config.PARALLEL_MIN_CELLS`` cells when ``cells`` says how many (a hand-off costs
+    tens of microseconds); results come back in order. The calling thread takes the
+    first item itself, one hand-off fewer than waiting for the pool."""
     items = list(items)
-    if len(items) <= 1 or worker_count() == 1:
+    small = cells is not None and cells < config.PARALLEL_MIN_CELLS
+    if len(items) <= 1 or small or worker_count() == 1 or threading.current_thread().name.startswith("gridcov"):
         return [func(item) for item in items]
-    return list(_executor().map(func, items))
+    futures = [_executor().submit(func, item) for item in items[1:]]
+    try:
+        first = func(items[0])
+    finally:
+        rest = [f.result() for f in futures]   # never leave a task running on shared arrays
+    return [first, *rest]
 
 
-def map_chunks(func, chunks) -> list:
+def map_chunks(func, chunks, cells: int | None = None) -> list:
     """Call ``func(start, stop)`` on every chunk (see ``map_tasks``)."""
-    return map_tasks(lambda chunk: func(*chunk), chunks)
+    return map_tasks(lambda chunk: func(*chunk), chunks, cells)

@@ -35,6 +35,13 @@ FMM_VISIBLE_SLACK = 0.03
 #: error on an empty map is unchanged from 1/16 down); a whole cell does not.
 FMM_BUCKET_WIDTH = 0.5
 
+#: Fast marching on maps with at least this many free cells runs as two halves and their
+#: join (see gridcov._kernels.fmm.march_split): on two cores when there are two, one
+#: after the other otherwise, so the result depends on the map and never on the cores.
+#: Its travel times differ from one march over the whole map only as much as the
+#: untidy queue's order makes them differ anyway (well inside the marcher's accuracy).
+FMM_SPLIT_MIN_CELLS = 1 << 18
+
 #: Rows per chunk in the parallel reductions (centroids, moments, cost). Fixed so that
 #: the summation order, and therefore every result, is the same on any number of cores.
 REDUCTION_CHUNK_ROWS = 256
@@ -48,7 +55,12 @@ FSYNC = True
 #: 0 means one per available core. Results do not depend on it.
 THREADS = 0
 
-#: Dijkstra partitions of maps with at least this many cells run on two cores (two
+#: Row-chunked passes (moments, conversions, set-up) over fewer cells than this run on
+#: the calling thread alone: handing work to another thread costs more than it saves.
+#: Results do not depend on it.
+PARALLEL_MIN_CELLS = 1 << 17
+
+#: Dijkstra partitions of maps with at least this many free cells run on two cores (two
 #: halves at once, joined exactly) when two are available; smaller ones on one.
 SPLIT_MIN_CELLS = 1 << 18
 

@@ -61,6 +61,9 @@ class Coverage:
     >>> step = team.step()          # partition, goals, one move
     >>> team.positions.shape
     (2, 2)
+
+    Parameters are :func:`lloyd`'s, and ``partitions``: an :class:`IncrementalPartition` of
+    this map and density to update, e.g. one shared by successive teams (deploy's trials).
     """
 
     def __repr__(self) -> str:
@@ -75,7 +78,8 @@ class Coverage:
                  order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
                  capacity=None, balance_tol: float = DEFAULT_TOL,
                  balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
-                 start_time: float = 0.0, radius=None, objective: str = "locational"):
+                 start_time: float = 0.0, radius=None, objective: str = "locational",
+                 partitions: IncrementalPartition | None = None):
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
         self.grid = grid
@@ -131,9 +135,14 @@ class Coverage:
         # works in two stages: Lloyd's law spreads the team until it settles (plain
         # Lloyd, bit for bit), then the ascent on cells limited to R + band.
         self.stage = "spread" if self.objective == "detection" else None
-        self._incremental = (IncrementalPartition(grid, density=self._static_density)
-                             if incremental and self.method == "dijkstra" and self.centroid == "projected"
-                             and self.feedforward is None and self.radius is None else None)
+        updated = (incremental and self.method == "dijkstra" and self.centroid == "projected"
+                   and self.feedforward is None and self.radius is None)
+        if partitions is not None and not (updated and partitions.grid is grid
+                                           and partitions.density is self._static_density):
+            raise InputError("partitions: expected an IncrementalPartition of this map and its static density, "
+                             "for incremental Dijkstra cells with projected centroids, no feed-forward, no radius")
+        self._incremental = (None if not updated else partitions if partitions is not None
+                             else IncrementalPartition(grid, density=self._static_density))
         self.index = 0
         self.last_record: RunRecord | None = None
 

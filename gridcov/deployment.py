@@ -37,6 +37,7 @@ from .coverage import Coverage
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
+from .incremental import IncrementalPartition
 from .partition import Partition
 from .starts import resolve_start, seeded_start, start_positions
 from .stepping import RunRecord, StopRule
@@ -184,6 +185,14 @@ def _old_deploy_arguments(start, robots):
     return start, robots
 
 
+#: A relocation trial is given up once, after t >= 2 steps, the lowest cost it reached
+#: is still above the cost it must beat by more than GIVE_UP / t (2.5 % after two steps,
+#: 0.5 % after ten): a trial's cost falls mostly in its first steps. Measured on Willow and
+#: Intel (32 robots), no trial given up this way would have won; it saves 29 % and 48 %
+#: of the trials' steps.
+GIVE_UP = 0.05
+
+
 class _Search:
     """Lloyd runs and relocations sharing one step budget."""
 
@@ -197,6 +206,7 @@ class _Search:
         self.history = []
         self.progress = progress
         self.best = math.inf
+        self._partitions = None
 
     def note(self, entry: dict) -> None:
         self.history.append(entry)
@@ -206,11 +216,15 @@ class _Search:
             self.progress("deploy", self.spent, self.budget,
                           f"{entry['start']}, {entry['stage']}: H {entry['cost']:.4g} (best {self.best:.4g})")
 
-    def lloyd(self, positions):
+    def lloyd(self, positions, beat: float | None = None):
         """Discrete Lloyd until no robot moves, the team returns to a state it has seen (a
-        grid Lloyd can cycle between cells), or the budget ends. Returns the best
-        (positions, cost, partition) it passed through."""
-        team = Coverage(self.grid, positions, density=self.phi, method=self.method)
+        grid Lloyd can cycle between cells), or the budget ends; with ``beat`` (a trial
+        that must end below that cost), also once it cannot (see ``GIVE_UP``). Returns
+        the best (positions, cost, partition) it passed through."""
+        if self.method == "dijkstra" and self._partitions is None:
+            self._partitions = IncrementalPartition(self.grid, density=self.phi)
+        # every run updates the last run's partition: a trial differs from it in a few robots
+        team = Coverage(self.grid, positions, density=self.phi, method=self.method, partitions=self._partitions)
         grid = self.grid
         # a Dijkstra partition depends on the robots' cells only: the same cells again is a cycle
         key = (lambda p: grid.world_to_cell(p).tobytes()) if self.method == "dijkstra" else None
@@ -218,9 +232,11 @@ class _Search:
         record = RunRecord(team.positions, tol=0.0, patience=1, keep=(), rule=rule, keep_best_partition=True)
         # every partition counts against the budget: one per step and the final one
         for _ in team.iter_steps(min(self.lloyd_iterations, self.budget - self.spent - 1), record):
-            pass
+            t = record.steps
+            if beat is not None and t >= 2 and min(record.costs) > beat * (1 + GIVE_UP / t):
+                break     # given up: its best partition was the last one computed
         unmoved = record.steps > 0 and not record.moved[-1].any()   # the team kept its partition
-        self.spent += record.steps + (0 if unmoved else 1)
+        self.spent += record.steps + (0 if unmoved or not record.finished else 1)
         return record.best_positions, record.best_cost, record.best_partition
 
     def from_start(self, name, start, rounds, candidates):
@@ -249,7 +265,7 @@ class _Search:
                     continue
                 trial = positions.copy()
                 trial[j], trial[i] = halves
-                new_positions, new_cost, new_part = self.lloyd(trial)
+                new_positions, new_cost, new_part = self.lloyd(trial, beat=cost)
                 ok = new_cost < cost
                 self.note({"start": name, "stage": f"relocate robot {int(i)} into cell {int(j)}",
                            "steps": self.spent, "cost": new_cost, "accepted": bool(ok)})

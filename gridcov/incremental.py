@@ -20,14 +20,25 @@ depend on the marching order and are always recomputed.
 
 When the moved robots' cells and the expected holes make up most of the map, a fresh
 partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``).
+
+What the new partition carries is also redone where something changed only, so that a
+step on a converging tail costs what changed, not the map. The queue records which
+labels it took cells from or gave cells to, and the box of the cells each gained. The
+moments (area, mass, centroids, cost, boxes) of those labels and of the moved robots are
+summed again over their boxes alone, chunk by chunk in the order a fresh computation
+uses, so they are its bits; the other labels keep theirs. The published arrays (labels,
+metres) come from a buffer no partition or view holds any more, brought up to date on
+the boxes changed since it was written; a new buffer only when every one is held.
 """
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from . import config
-from ._kernels import common, dijkstra, incremental
+from ._kernels import common, dijkstra, incremental, reduce
 from ._parallel import map_chunks, map_tasks, worker_count
 from ._validate import readonly
 from .density import as_density
@@ -55,6 +66,7 @@ class IncrementalPartition:
         self._last: Partition | None = None
         self._marks = None
         self._holes_per_cell = 0.0  # of a moved robot's old cell, in the last update
+        self._buffers = []          # published flat arrays, and the boxes changed since
         self.last_update: dict = {}
 
     def update(self, sites, *, snap: bool = False) -> Partition:
@@ -96,6 +108,7 @@ class IncrementalPartition:
         results = map_tasks(refill, zip(groups, self._marks))
         holes = sum(r[0] for r in results)
         new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
+        taken = self._labels[new_sites]      # a site on a cell another label held: it changes too
         for k, s in zip(np.flatnonzero(moved), new_sites):
             if self._dist[s] != 0 or not (0 <= self._labels[s] < k):
                 self._dist[s] = 0
@@ -107,35 +120,160 @@ class IncrementalPartition:
         seeds = np.empty(n, dtype=np.int64)
         keys = np.empty(n, dtype=np.int64)
         incremental.sort_by_bucket(found, self._dist, self._shift, seeds, keys)
+        n_sites = len(cells)
+        affected = np.zeros(n_sites, dtype=np.uint8)
+        gained = np.empty((n_sites, 4), dtype=np.int64)
+        gained[:, 0::2] = np.iinfo(np.int64).max
+        gained[:, 1::2] = -1
         dijkstra.run_queue(self._dist, self._labels, pw, self._shift, seeds, keys, True,
                            np.zeros((2, 1)), np.zeros((1, 2)), False,
-                           capacity=max(4096, 16 * (h + w)))
+                           capacity=max(4096, 16 * (h + w)), affected=affected, gained=gained)
         self._holes_per_cell = holes / max(moved_cells, 1.0)
+        affected[taken[taken >= 0]] = 1
+        changed = np.flatnonzero(moved | (affected > 0))
+        regions = self._regions(last, changed, moved, cells, gained)
+        moments = self._moments_of(last, changed, regions)
         self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
-                            "seeds": int(n)}
-        return self._publish(pts, cells, snapped)
+                            "seeds": int(n), "labels_redone": len(changed)}
+        # the cells that changed: all of a moved robot's (its distances), and those the queue
+        # gave to the others (what they lost, another label gained)
+        top = np.iinfo(np.int64).max
+        given = gained[changed]
+        given = np.where(given == top, top, given - 1)
+        boxes = np.where(moved[changed][:, None], regions, given)
+        return self._publish(pts, cells, snapped, changed=boxes[boxes[:, 1] >= 0], moments=moments)
+
+    @staticmethod
+    def _regions(last: Partition, changed, moved, cells, gained) -> np.ndarray:
+        """(len(changed), 4) map boxes (min row, max row, min col, max col) holding every
+        cell of each changed label before the update and after it: its old cell's box,
+        the cells the queue gave it, and its new site's cell if it moved."""
+        top = np.iinfo(np.int64).max
+        old = last.moments_and_boxes[1][changed]
+        got = gained[changed]
+        got = np.where(got == top, top, got - 1)        # padded rows and columns to the map's
+        regions = np.column_stack([np.minimum(old[:, 0], got[:, 0]), np.maximum(old[:, 1], got[:, 1]),
+                                   np.minimum(old[:, 2], got[:, 2]), np.maximum(old[:, 3], got[:, 3])])
+        here = moved[changed]
+        site = cells[changed][here]
+        regions[here, 0] = np.minimum(regions[here, 0], site[:, 0])
+        regions[here, 1] = np.maximum(regions[here, 1], site[:, 0])
+        regions[here, 2] = np.minimum(regions[here, 2], site[:, 1])
+        regions[here, 3] = np.maximum(regions[here, 3], site[:, 1])
+        return regions
+
+    def _moments_of(self, last: Partition, changed, regions):
+        """The new partition's moments: the last ones, with the changed labels' rows redone
+        over their regions alone, bit for bit what a fresh computation gives (see
+        reduce.label_moments)."""
+        grid = self.grid
+        if _area(regions) > grid.shape[0] * grid.shape[1]:
+            return None      # one pass over the map (on both cores) costs less
+        sums, boxes = (a.copy() for a in last.moments_and_boxes)
+        reduce.label_moments(self._labels, self._dist, grid.resolution / 2.0 ** self._shift, self.density,
+                             grid.shape[1] + 2, max(1, int(config.REDUCTION_CHUNK_ROWS)),
+                             changed.astype(np.int64), regions, sums, boxes)
+        return sums, boxes
 
     def _fresh(self, pts, cells, snapped, moved: int) -> Partition:
         self._dist, self._labels, _, self._shift = dijkstra_state(self.grid, pts, cells)
         self.last_update = {"mode": "full", "moved": moved}
         return self._publish(pts, cells, snapped)
 
-    def _publish(self, pts, cells, snapped, reuse: Partition | None = None) -> Partition:
+    def _publish(self, pts, cells, snapped, reuse: Partition | None = None, changed=None,
+                 moments=None) -> Partition:
+        """The new Partition. Its flat arrays: the last partition's when nothing moved;
+        else a buffer no one holds any more (that of a partition two updates back, say),
+        brought up to date on the boxes ``changed`` since it was written (all of it after
+        a fresh partition); else new ones."""
         if reuse is not None:
             labels, dist = reuse.flat_labels, reuse.flat_distance
+            moments = reuse.moments_and_boxes
         else:
-            labels = np.empty_like(self._labels)
-            dist = np.empty(self._dist.shape[0])
-            half = len(dist) // 2
-            map_chunks(lambda a, b: incremental.to_metres(self._dist, self._labels, self.grid.resolution,
-                                                          self._shift, dist, labels, a, b),
-                       [(0, half), (half, len(dist))])
+            for held in self._buffers:
+                if held["stale"] is not None:
+                    held["stale"] = None if changed is None else held["stale"] + [changed]
+            labels, dist = self._recycled_buffers()
             readonly(labels)
             readonly(dist)
+            self._buffers.append({"labels": labels, "dist": dist, "stale": []})
+            del self._buffers[:-3]   # this one, the last one, and one free to recycle
         part = Partition.from_flat(self.grid, readonly(pts), readonly(cells), "dijkstra", self.density,
-                                   readonly(snapped), labels, dist)
+                                   readonly(snapped), labels, dist, moments=moments)
         self._last = part
         return part
+
+    def _recycled_buffers(self):
+        """(labels, dist) equal to the current state: a held pair no partition or view
+        uses any more, updated where it is stale, or a new pair converted whole."""
+        for i, held in enumerate(self._buffers):
+            # references: the dict and getrefcount's argument; a Partition or a view adds one
+            if sys.getrefcount(held["labels"]) > 2 or sys.getrefcount(held["dist"]) > 2:
+                continue
+            del self._buffers[i]
+            labels, dist = held["labels"], held["dist"]
+            labels.flags.writeable = True
+            dist.flags.writeable = True
+            stale = held["stale"]
+            if stale is None or (stale and _area(np.concatenate(stale)) > len(dist)):
+                self._to_metres_whole(labels, dist)
+            elif stale:
+                incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
+                                         labels, self.grid.shape[1] + 2, np.concatenate(stale))
+            return labels, dist
+        labels = np.empty_like(self._labels)
+        dist = np.empty(self._dist.shape[0])
+        self._to_metres_whole(labels, dist)
+        return labels, dist
+
+    def _to_metres_whole(self, labels, dist):
+        half = len(dist) // 2
+        map_chunks(lambda a, b: incremental.to_metres(self._dist, self._labels, self.grid.resolution,
+                                                      self._shift, dist, labels, a, b),
+                   [(0, half), (half, len(dist))], len(dist))
+
+
+class SiteDistances:
+    """Distances to the nearest of a growing set of sites on one map, for seeding: each
+    new site lowers the field from its own cell only (the Dijkstra queue from one new
+    source on exact distances), so adding the k-th site costs its own cell's area, not
+    the map's. Equal, bit for bit, to the distances of a fresh partition by all the
+    sites added so far (labels are not kept)."""
+
+    def __init__(self, grid: GridMap):
+        h, w = grid.shape
+        self.grid = grid
+        self._pw = w + 2
+        self._shift = dijkstra.fixed_point_shift(grid.free_count)
+        self._dist = np.empty((h + 2) * self._pw, dtype=np.int64)
+        self._labels = np.empty((h + 2) * self._pw, dtype=np.int32)
+        dijkstra.init_padded(grid.free, self._dist, self._labels, 0, h + 2, -1)
+        self._count = 0
+        self._capacity = max(4096, 16 * (h + w))
+
+    def add(self, cell) -> None:
+        """Add a site in grid cell (row, col)."""
+        site = common.padded_index([cell[0]], [cell[1]], self.grid.shape[1])
+        k = np.array([self._count], dtype=np.int32)
+        self._count += 1
+        placed = dijkstra.place_sites(self._dist, self._labels, site, k)
+        dijkstra.run_queue(self._dist, self._labels, self._pw, self._shift, placed,
+                           np.zeros(len(placed), dtype=np.int64), False, np.zeros((2, 1)), np.zeros((1, 2)), False,
+                           capacity=self._capacity)
+
+    def flat(self, cells: np.ndarray) -> np.ndarray:
+        """Flat padded indices of grid cells (row, col), for :meth:`metres`."""
+        return common.padded_index(cells[:, 0], cells[:, 1], self.grid.shape[1])
+
+    def metres(self, flat: np.ndarray) -> np.ndarray:
+        """Metres from the cells at ``flat`` (see :meth:`flat`), all reachable from a site,
+        to their nearest site (as ``geodesic_voronoi(...).distance`` gives them)."""
+        return self._dist.take(flat).astype(np.float64) * (self.grid.resolution / 2.0 ** self._shift)
+
+
+def _area(boxes: np.ndarray) -> int:
+    """Cells of (min row, max row, min col, max col) boxes, overlaps counted twice."""
+    return int(np.sum(np.maximum(boxes[:, 1] - boxes[:, 0] + 1, 0) * np.maximum(boxes[:, 3] - boxes[:, 2] + 1, 0)))
 
 
 def _halves(moved: np.ndarray, boxes: np.ndarray) -> list:
@@ -151,4 +289,4 @@ def _halves(moved: np.ndarray, boxes: np.ndarray) -> list:
     return [first, moved & ~first]
 
 
-__all__ = ["IncrementalPartition"]
+__all__ = ["IncrementalPartition", "SiteDistances"]

@@ -42,7 +42,7 @@ def cell_moments(labels_flat: np.ndarray, dist_flat: np.ndarray, density: np.nda
         return sums, bbox
 
     chunks = aligned_row_chunks(row0, h)
-    parts = map_chunks(chunk, chunks) if threads else [chunk(a, b) for a, b in chunks]
+    parts = map_chunks(chunk, chunks, h * w) if threads else [chunk(a, b) for a, b in chunks]
     sums = np.zeros((n_labels, reduce.N_MOMENTS))
     bbox = parts[0][1].copy()
     for part_sums, part_bbox in parts:  # fixed chunk order: identical on any core count

@@ -42,7 +42,7 @@ def geodesic_gradient(labels_flat, dist_flat, density, waypoint, site_rc, mass, 
         return sums
 
     chunks = aligned_row_chunks(row0, density.shape[0])
-    parts = map_chunks(chunk, chunks) if threads else [chunk(a, b) for a, b in chunks]
+    parts = map_chunks(chunk, chunks, density.size) if threads else [chunk(a, b) for a, b in chunks]
     sums = np.zeros((n, 2))
     for part_sums in parts:
         sums += part_sums

@@ -18,7 +18,6 @@ minimising d^2 - w_i) or multiplicative ones (d / w_i); see :mod:`gridcov.weight
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,7 +25,7 @@ import numpy as np
 from . import anyangle, config, halves, ranges
 from ._kernels import common, dijkstra, fmm, reduce
 from ._memory import check_partition_memory
-from ._parallel import map_chunks, row_chunks, worker_count
+from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 from ._validate import choice, flag, int_choice, radii, readonly
 from .choices import METHODS
 from .density import as_density
@@ -105,12 +104,18 @@ class Partition:
 
     @classmethod
     def from_flat(cls, grid: GridMap, sites, site_cells, method: str, density, snapped, labels, distance,
-                  first_waypoint=None, pivots=None, *, weights=None, kind=None, radius=None) -> "Partition":
+                  first_waypoint=None, pivots=None, *, weights=None, kind=None, radius=None,
+                  moments=None) -> "Partition":
         """A partition from flat padded arrays (see the class docstring), as the engines
-        and the incremental update make them; the arrays are taken as they are."""
-        return cls(grid=grid, sites=sites, site_cells=site_cells, method=method, density=density, snapped=snapped,
+        and the incremental update make them; the arrays are taken as they are.
+        ``moments``: the (sums, boxes) of :attr:`moments_and_boxes`, when the caller has
+        them already (the incremental update keeps them up to date)."""
+        part = cls(grid=grid, sites=sites, site_cells=site_cells, method=method, density=density, snapped=snapped,
                    _labels_flat=labels, _dist_flat=distance, _first_waypoint=first_waypoint, pivots=pivots,
                    weights=weights, kind=kind, radius=radius)
+        if moments is not None:
+            object.__setattr__(part, "_moments", (readonly(moments[0]), readonly(moments[1])))
+        return part
 
     @property
     def flat_labels(self) -> np.ndarray:
@@ -140,6 +145,12 @@ class Partition:
         phi d^2 (columns ``reduce.COUNT``, ``MASS``, ``MASS_ROW``, ``MASS_COL``,
         ``MASS_D2``), each summed in the fixed chunk order of :func:`cell_moments`."""
         return self._moments[0]
+
+    @property
+    def moments_and_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(``moments``, boxes): the boxes as :func:`cell_moments` gives them (min row,
+        max row, min col, max col; max, -1, max, -1 for an empty cell)."""
+        return self._moments
 
     @functools.cached_property
     def _moments(self):
@@ -217,7 +228,7 @@ class Partition:
             count = reduce.boundary_pairs(self._labels_flat, w + 2, h, w, start, stop, n, codes)
             return codes[:count]
 
-        codes = np.unique(np.concatenate(map_chunks(chunk, row_chunks(h))))
+        codes = np.unique(np.concatenate(map_chunks(chunk, row_chunks(h), h * w)))
         return readonly(np.stack([codes // n, codes % n], axis=1).astype(np.int64).reshape(-1, 2))
 
     @functools.cached_property
@@ -351,7 +362,12 @@ def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoi
                   site_radius: np.ndarray | None = None):
     cut = ranges.dijkstra_cutoff(site_radius, grid.resolution, dijkstra.fixed_point_shift(grid.free_count))
     dist, labels, waypoints, shift = dijkstra_state(grid, pts, cells, want_waypoints, limit=cut)
-    dijkstra.finalize_distance(dist, labels, grid.resolution, shift, 0, dist.shape[0])
+    to_metres = functools.partial(dijkstra.finalize_distance, dist, labels, grid.resolution, shift)
+    if grid.free_count >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
+        half = len(dist) // 2
+        map_tasks(lambda span: to_metres(*span), [(0, half), (half, len(dist))])
+    else:
+        to_metres(0, len(dist))
     if site_radius is not None and site_radius.min() < site_radius.max():
         ranges.clip(labels, dist.view(np.float64), site_radius)
     return labels, dist.view(np.float64), waypoints
@@ -364,34 +380,18 @@ def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool,
     gridcov._kernels.fmm); with ``site_radius``, cells limited as gridcov.ranges says."""
     h, w = grid.shape
     pw = w + 2
-    state = common.padded_state(grid.free)  # 0 obstacle, 1 free = FAR
-    n = state.size
-    T = np.full(n, np.inf)
-    labels = np.full(n, fmm.UNLABELLED, dtype=np.int32)
+    n = (h + 2) * pw
+    state = np.empty(n, dtype=np.uint8)
+    T = np.empty(n)
+    labels = np.empty(n, dtype=np.int32)
+    half = (h + 2) // 2
+    map_tasks(lambda rows: fmm.init_rows(grid.free, state, T, labels, *rows), [(0, half), (half, h + 2)], n)
     first = np.zeros((2, n)) if want_waypoints else np.zeros((2, 1))
     site_rc = grid.world_to_grid(pts)
-    radius = float(config.FMM_SEED_RADIUS)
-    seeded = fmm.seed_sites(state, T, labels, first, pw, site_rc, radius, grid.resolution, want_waypoints)
-    width = grid.resolution * float(config.FMM_BUCKET_WIDTH)
-    # live buckets span the seeds' radius plus one cell of travel time, plus slack
-    n_buckets = 1 << int(math.ceil(math.log2((radius + 1.0) / float(config.FMM_BUCKET_WIDTH) + 3)))
-    capacity = max(4096, 4 * (h + w), len(seeded))
-    margin = fmm.BUCKET_MARGIN
-    buckets = np.empty((n_buckets, capacity + margin), dtype=np.int32 if n < 2 ** 31 else np.int64)
-    blen = np.zeros(n_buckets, dtype=np.int64)
-    slots = (T[seeded] / width).astype(np.int64) & (n_buckets - 1)
-    for slot in range(n_buckets):
-        members = seeded[slots == slot]
-        buckets[slot, : len(members)] = members
-        blen[slot] = len(members)
-    cursor = np.zeros(3, dtype=np.int64)
-    cut = ranges.fmm_cutoff(site_radius, grid.resolution)
-    while fmm.march(state, T, labels, first, pw, grid.resolution, order, width,
-                    buckets, blen, cursor, want_waypoints, site_rc, float(config.FMM_VISIBLE_SLACK), cut):
-        bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - margin) + margin), dtype=buckets.dtype)
-        bigger[:, : buckets.shape[1]] = buckets
-        buckets = bigger
-    labels[labels < 0] = -1  # every reached cell ends frozen; the rest are unreachable
+    seeded = fmm.seed_sites(state, T, labels, first, pw, site_rc, float(config.FMM_SEED_RADIUS), grid.resolution,
+                            want_waypoints)
+    fmm.march_seeded(grid.free, state, T, labels, first, grid.resolution, order, seeded, site_rc, want_waypoints,
+                     ranges.fmm_cutoff(site_radius, grid.resolution))
     if site_radius is not None:
         ranges.clip(labels, T, site_radius)
     return labels, T, (first if want_waypoints else None)
@@ -403,11 +403,12 @@ def dijkstra_state(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypo
     None, shift), flat and padded (see gridcov._kernels.dijkstra); ``limit``: the
     queue's cutoff (fixed point).
 
-    On a large map with two cores free the work is split in two halves run at once and
-    joined exactly (see gridcov.halves); the result does not depend on it."""
+    On a map with at least ``config.SPLIT_MIN_CELLS`` free cells and two cores free the
+    work is split in two halves run at once and joined exactly (see gridcov.halves);
+    the result does not depend on it."""
     h, w = grid.shape
     shift = dijkstra.fixed_point_shift(grid.free_count)
-    if not want_waypoints and h >= 64 and h * w >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
+    if not want_waypoints and h >= 64 and grid.free_count >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
         dist, labels = halves.split_state(grid, cells, shift, limit)
         return dist, labels, None, shift
     labels, dist, waypoints = grow_cells(grid.free, cells, grid.world_to_grid(pts), shift, want_waypoints,

@@ -72,7 +72,7 @@ def _cost_sum(partition: Partition, kind: int, scale: float, radius: float) -> n
                                partition.padded_width, start, stop, kind, scale, radius, sums)
         return sums
 
-    return np.sum(map_chunks(chunk, row_chunks(h)), axis=0)
+    return np.sum(map_chunks(chunk, row_chunks(h), len(partition.flat_labels)), axis=0)
 
 
 __all__ = ["Sensing", "FALLOFFS"]

@@ -19,6 +19,7 @@ from .choices import SEEDING_MODES, START_MODES
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
+from .incremental import SiteDistances
 from .partition import geodesic_voronoi
 from .sites import nearest_free_cell, prepare_sites
 
@@ -134,9 +135,11 @@ def seeded_start(grid: GridMap, n: int, mode: str, *, rng, component: np.ndarray
         centre = np.array([(phi * xx).sum(), (phi * yy).sum()]) / phi.sum()
         first = nearest_free_cell(sub, centre)
     chosen = [first]
+    nearest = SiteDistances(sub)   # each new site lowers the distances from its own cell only
+    flat = nearest.flat(cells)
     for _ in range(1, n):
-        part = geodesic_voronoi(sub, grid.cell_to_world(np.array(chosen)))
-        d = part.distance[cells[:, 0], cells[:, 1]]
+        nearest.add(chosen[-1])
+        d = nearest.metres(flat)
         score = weights * d * d
         if mode == "kmeans++":
             total = score.sum()

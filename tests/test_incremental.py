@@ -21,6 +21,11 @@ def assert_same(a, b):
     np.testing.assert_array_equal(a.labels, b.labels)
     np.testing.assert_array_equal(a.distance, b.distance)
     np.testing.assert_array_equal(a.site_cells, b.site_cells)
+    # moments redone for the changed labels alone: the fresh computation's bits
+    for mine, fresh in zip(a.moments_and_boxes, b.moments_and_boxes):
+        np.testing.assert_array_equal(mine, fresh)
+    np.testing.assert_array_equal(a.flat_labels, b.flat_labels)      # the padding too
+    np.testing.assert_array_equal(a.flat_distance, b.flat_distance)
 
 
 @pytest.fixture(params=["always incremental", "fresh when cheaper"])
@@ -104,6 +109,45 @@ def test_controller_with_and_without_incremental_is_identical():
     np.testing.assert_array_equal(a.costs, b.costs)
 
 
+@pytest.mark.parametrize("team", ["moving density", "unequal weights", "capacity", "equal weights"])
+def test_incremental_steps_equal_fresh_ones_for_weights_and_moving_densities(team):
+    """Weighted cells are computed afresh and a moving density's moments are summed on each
+    step's field; the runs are the fresh runs' bits."""
+    from gridcov.moving import MovingGaussians
+
+    grid = gridcov.synthetic.office(resolution=0.1)
+    start = gridcov.start_positions(grid, 6, "random", seed=3)
+    options = {"moving density": {"density": MovingGaussians([[3.0, 6.0], [17.0, 6.0]], sigma=1.5, speed=0.3)},
+               "unequal weights": {"weights": [0.0, 0.5, 1.0, 0.0, 2.0, 0.3]},
+               "capacity": {"capacity": [1, 1, 1, 1, 2, 3]},
+               "equal weights": {"weights": [0.7] * 6}}[team]
+    a = gridcov.lloyd(grid, start, max_speed=0.5, iterations=25, incremental=True, **options)
+    b = gridcov.lloyd(grid, start, max_speed=0.5, iterations=25, incremental=False, **options)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.costs, b.costs)
+
+
+def test_successive_teams_share_one_updater():
+    """A team handed an IncrementalPartition updates it (even its first partition), with
+    a fresh team's bits; one that cannot use it says why."""
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    shared = IncrementalPartition(grid)
+    first = gridcov.Coverage(grid, gridcov.start_positions(grid, 8, "random", seed=1), partitions=shared)
+    for _ in first.iter_steps(5):
+        pass
+    start = gridcov.start_positions(grid, 8, "random", seed=2)
+    second = gridcov.Coverage(grid, start, partitions=shared)
+    fresh = gridcov.Coverage(grid, start, incremental=False)
+    for a, b in zip(second.iter_steps(6), fresh.iter_steps(6)):
+        assert_same(a.partition, b.partition)
+        np.testing.assert_array_equal(a.positions, b.positions)
+    other = gridcov.load_map(MAPS / "maze.yaml")
+    for grid_, options in ((grid, {"method": "fmm"}), (grid, {"centroid": "geodesic"}), (other, {}),
+                           (grid, {"density": np.ones(grid.shape)})):
+        with pytest.raises(gridcov.InputError, match="partitions: expected an IncrementalPartition"):
+            gridcov.Coverage(grid_, gridcov.start_positions(grid_, 3, seed=0), partitions=shared, **options)
+
+
 @pytest.mark.parametrize("seed", range(40))
 def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     """Oracle: scipy's Dijkstra from the site; a cell is marked exactly when its
@@ -146,3 +190,53 @@ def test_two_thread_update_matches_fresh_partitions(seed, monkeypatch):
         new = positions + rng.normal(0, 0.25, positions.shape)
         positions = np.where(grid.is_free(new)[:, None], new, positions)
     assert 2 in groups
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), n=st.integers(1, 12), p_free=st.floats(0.5, 1.0))
+def test_site_distances_grow_like_fresh_partitions(seed, n, p_free):
+    """Seeding's distance field, lowered by one new site at a time, equals the distances
+    of a fresh partition by all the sites so far, bit for bit."""
+    from gridcov.incremental import SiteDistances
+
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(3, 40, 2)
+    grid = GridMap(rng.random((h, w)) < p_free, resolution=0.1)
+    if grid.free_count == 0:
+        return
+    grid = grid.largest_component()
+    cells = np.argwhere(grid.free)
+    chosen = cells[rng.integers(0, len(cells), n)]    # repeats allowed: a site on a site
+    nearest = SiteDistances(grid)
+    flat = nearest.flat(cells)
+    for k in range(n):
+        nearest.add(chosen[k])
+        fresh = gridcov.geodesic_voronoi(grid, grid.cell_to_world(chosen[:k + 1]))
+        np.testing.assert_array_equal(nearest.metres(flat), fresh.distance[cells[:, 0], cells[:, 1]])
+
+
+def test_kept_partitions_never_change_while_later_ones_recycle_buffers():
+    """Published arrays are reused only when nothing holds them: partitions (and views)
+    a caller keeps stay as they were; the ones it drops lend their buffers, brought up to
+    date on what changed since, and still equal fresh partitions."""
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    positions = gridcov.start_positions(grid, 12, "random", seed=4)
+    rng = np.random.default_rng(0)
+    parts = IncrementalPartition(grid)
+    kept, copies, view = [], [], None
+    for step in range(24):
+        part = parts.update(positions)
+        assert_same(part, gridcov.geodesic_voronoi(grid, positions))
+        if step % 5 == 0:
+            kept.append(part)
+            copies.append((part.labels.copy(), part.distance.copy()))
+        if step == 7:
+            view = part.distance[:5, :5]
+            view_copy = view.copy()
+        del part
+        new = positions + rng.normal(0, 0.3, positions.shape)
+        positions = np.where(grid.is_free(new)[:, None], new, positions)
+    for part, (labels, distance) in zip(kept, copies):
+        np.testing.assert_array_equal(part.labels, labels)
+        np.testing.assert_array_equal(part.distance, distance)
+    np.testing.assert_array_equal(view, view_copy)

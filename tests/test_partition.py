@@ -355,22 +355,34 @@ def test_nearest_free_cell_brute_force(case, x, y):
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2 ** 31), where=st.sampled_from(["anywhere", "top", "cut"]),
-       n=st.integers(1, 12))
-def test_two_core_split_equals_one_core(seed, where, n):
-    """The split Dijkstra (two halves at once, joined exactly) gives the same bits. The
-    thread count is pinned, so the split runs on any machine (and is seen to run)."""
+@given(seed=st.integers(0, 2 ** 31), where=st.sampled_from(["anywhere", "top", "cut", "on every row"]),
+       n=st.integers(1, 12), share=st.floats(0.25, 0.75))
+def test_two_core_split_equals_one_core(seed, where, n, share):
+    """The split Dijkstra (two halves at once, joined exactly) gives the same bits,
+    wherever the sites are (on the walled row too) and wherever the cut falls. The thread
+    count is pinned, so the split runs on any machine (and is seen to run)."""
+    from gridcov.halves import cut_row, split_balance
+
     rng = np.random.default_rng(seed)
     h, w = int(rng.integers(64, 110)), int(rng.integers(8, 80))
     free = rng.random((h, w)) < rng.uniform(0.5, 1.0)
     free[rng.integers(h), rng.integers(w)] = True
     grid = GridMap(free, resolution=0.1)
+    split_balance(grid)["share"] = share    # as if learnt from earlier splits of this map
     cells = np.argwhere(free)
-    pool = {"anywhere": cells, "top": cells[cells[:, 0] < h // 2],
-            "cut": cells[np.abs(cells[:, 0] - h // 2) <= 1]}[where]
-    if len(pool) == 0:
-        pool = cells
-    sites = grid.cell_to_world(pool[rng.integers(0, len(pool), n)])
+    if where == "on every row":   # no row without a site: the wall must take some
+        n = h
+        picks = [np.flatnonzero(free[r]) for r in range(h)]
+        pool = np.array([[r, c[rng.integers(len(c))]] for r, c in enumerate(picks) if len(c)])
+        chosen = pool
+    else:
+        cut = cut_row(grid, cells[:0])
+        pool = {"anywhere": cells, "top": cells[cells[:, 0] < cut],
+                "cut": cells[np.abs(cells[:, 0] - cut) <= 1]}[where]
+        if len(pool) == 0:
+            pool = cells
+        chosen = pool[rng.integers(0, len(pool), n)]
+    sites = grid.cell_to_world(chosen)
     saved = gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS
     try:
         gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS = 0, 1
@@ -383,3 +395,98 @@ def test_two_core_split_equals_one_core(seed, where, n):
         gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS = saved
     np.testing.assert_array_equal(one.labels, two.labels)
     np.testing.assert_array_equal(one.distance, two.distance)
+
+
+def test_split_learns_toward_equal_halves():
+    """After a split the map remembers a share of free cells for the top half that moves
+    toward equal times; the cut follows it (and the result never depends on it)."""
+    from gridcov.halves import cut_row, learn_balance, split_balance
+
+    grid = GridMap(np.ones((200, 50), bool), resolution=0.1)
+    cells = np.zeros((0, 2), dtype=int)
+    assert abs(cut_row(grid, cells) - 100) <= 1
+    learn_balance(grid, 100, [3.0, 1.0])     # the top half took three times as long
+    assert split_balance(grid)["share"] < 0.5
+    assert cut_row(grid, cells) < 100
+
+
+# -- fast marching in two halves ------------------------------------------------------------
+@pytest.fixture
+def fmm_split():
+    """Fast marching split on any map of 64 rows or more."""
+    saved = gridcov.config.FMM_SPLIT_MIN_CELLS
+    gridcov.config.FMM_SPLIT_MIN_CELLS = 0
+    yield
+    gridcov.config.FMM_SPLIT_MIN_CELLS = saved
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), n=st.integers(1, 10), order=st.sampled_from([1, 2]))
+def test_fmm_split_same_on_one_core_and_two(seed, n, order):
+    """The split march depends on the map and the sites, never on the cores."""
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(64, 100)), int(rng.integers(8, 70))
+    free = rng.random((h, w)) < rng.uniform(0.6, 1.0)
+    free[rng.integers(h), rng.integers(w)] = True
+    grid = GridMap(free, resolution=0.1).largest_component()
+    cells = np.argwhere(grid.free)
+    sites = grid.cell_to_world(cells[rng.integers(0, len(cells), n)]) + rng.uniform(-0.04, 0.04, (n, 2))
+    saved = (gridcov.config.FMM_SPLIT_MIN_CELLS, gridcov.config.THREADS)
+    try:
+        gridcov.config.FMM_SPLIT_MIN_CELLS = 0
+        gridcov.config.THREADS = 1
+        one = geodesic_voronoi(grid, sites, method="fmm", order=order, first_waypoints=True)
+        gridcov.config.THREADS = 2
+        two = geodesic_voronoi(grid, sites, method="fmm", order=order, first_waypoints=True)
+    finally:
+        gridcov.config.FMM_SPLIT_MIN_CELLS, gridcov.config.THREADS = saved
+    np.testing.assert_array_equal(one.labels, two.labels)
+    np.testing.assert_array_equal(one.distance, two.distance)
+    np.testing.assert_array_equal(one._first_waypoint, two._first_waypoint)
+
+
+def test_fmm_split_as_accurate_as_one_march(fmm_split):
+    """On an empty map, against exact Euclidean distances: the split march's error is
+    that of one march over the whole map, and the two differ on few cells, by little."""
+    from gridcov._kernels.fmm import cut_row
+
+    grid = GridMap(np.ones((240, 200), bool), resolution=0.1)
+    rng = np.random.default_rng(5)
+    sites = rng.uniform(0.5, [19.5, 23.5], (9, 2))
+    site_rc = np.column_stack([(240 - 0.5) - sites[:, 1] / 0.1, sites[:, 0] / 0.1 - 0.5])
+    assert 100 <= cut_row(grid.free, site_rc) <= 140
+    split = geodesic_voronoi(grid, sites, method="fmm")
+    gridcov.config.FMM_SPLIT_MIN_CELLS = 1 << 62
+    whole = geodesic_voronoi(grid, sites, method="fmm")
+    x, y = grid.cell_centres()
+    xx, yy = np.meshgrid(x, y)
+    exact = np.min([np.hypot(xx - sx, yy - sy) for sx, sy in sites], axis=0)
+    far = exact > 10 * grid.resolution
+    err_split = np.abs(split.distance[far] - exact[far]) / exact[far]
+    err_whole = np.abs(whole.distance[far] - exact[far]) / exact[far]
+    assert err_split.max() <= err_whole.max() * 1.02 and err_split.mean() <= err_whole.mean() * 1.02
+    differ = split.distance != whole.distance
+    assert 0 < differ.mean() < 0.1
+    np.testing.assert_allclose(split.distance, whole.distance, rtol=0.01)
+    assert (split.labels != whole.labels).mean() < 0.002
+
+
+def test_fmm_split_reaches_across_the_wall_row(fmm_split):
+    """A site on one side of the cut reaches the other side, around a wall with one
+    door, as accurately as one march does (exact geodesics around the wall)."""
+    free = np.ones((120, 150), bool)
+    free[60, :] = False          # a wall across the middle with a door near the right
+    free[60, 130:136] = True
+    grid = GridMap(free, resolution=0.1)
+    site = grid.cell_to_world([[20, 30]])[0]
+    split = geodesic_voronoi(grid, [site], method="fmm")
+    gridcov.config.FMM_SPLIT_MIN_CELLS = 1 << 62
+    whole = geodesic_voronoi(grid, [site], method="fmm")
+    rng = np.random.default_rng(2)
+    below = np.argwhere(free[70:, :]) + [70, 0]
+    cells = below[rng.choice(len(below), 150, replace=False)]
+    walls = [(0.0, 13.0, 5.9, 6.0), (13.6, 15.0, 5.9, 6.0)]   # x0, x1, y0, y1 of the wall's pieces
+    exact = geodesic_around_boxes(site, grid.cell_to_world(cells), walls)
+    ours = np.abs(split.distance[cells[:, 0], cells[:, 1]] - exact) / exact
+    theirs = np.abs(whole.distance[cells[:, 0], cells[:, 1]] - exact) / exact
+    assert ours.max() <= 1.02 * theirs.max() + 1e-3 and np.median(ours) <= 1.02 * np.median(theirs) + 1e-4

@@ -33,31 +33,46 @@ MAX_SHIFT = 44
 UNREACHED = np.int64(np.iinfo(np.int64).max)
 OBSTACLE_DIST = np.int64(-1)
 _BUCKET_MARGIN = 8  # a popped cell pushes at most 8 entries
+_NOT_TRACKED = (np.zeros(0, dtype=np.uint8), np.zeros((0, 4), dtype=np.int64))
 
 
 @nb.njit(cache=True, nogil=True)
-def init_padded(free, dist, labels, row_start, row_stop):
+def init_padded(free, dist, labels, row_start, row_stop, wall_row=-1):
     """Fill rows [row_start, row_stop) of the padded dist/labels from an (H, W) mask.
 
-    Row index is in padded coordinates (0 .. H + 1); rows 0 and H + 1 are the border.
-    """
+    Row index is in padded coordinates (0 .. H + 1); rows 0 and H + 1 are the border,
+    and so is ``wall_row`` (a map row made a wall for a while; see partition.py)."""
     h, w = free.shape
     pw = w + 2
+    one_step = np.uint64(1)
     for pr in range(row_start, row_stop):
-        base = pr * pw
-        if pr == 0 or pr == h + 1:
+        base = np.uint64(pr * pw)
+        if pr == 0 or pr == h + 1 or pr == wall_row:
             for pc in range(pw):
-                dist[base + pc] = OBSTACLE_DIST
-                labels[base + pc] = -1
+                dist[base + np.uint64(pc)] = OBSTACLE_DIST
+                labels[base + np.uint64(pc)] = -1
             continue
         dist[base] = OBSTACLE_DIST
         labels[base] = -1
-        dist[base + pw - 1] = OBSTACLE_DIST
-        labels[base + pw - 1] = -1
-        r = pr - 1
-        for c in range(w):
-            dist[base + c + 1] = UNREACHED if free[r, c] else OBSTACLE_DIST
-            labels[base + c + 1] = -1
+        dist[base + np.uint64(pw - 1)] = OBSTACLE_DIST
+        labels[base + np.uint64(pw - 1)] = -1
+        row = free[pr - 1]
+        for c in range(w):   # unsigned indices and a select: the loop vectorises
+            uc = np.uint64(c)
+            dist[base + uc + one_step] = UNREACHED if row[uc] else OBSTACLE_DIST
+            labels[base + uc + one_step] = -1
+
+
+@nb.njit(cache=True, nogil=True)
+def open_row(free, dist, padded_row):
+    """Undo ``wall_row``: the free cells of that padded row become unreached again."""
+    w = free.shape[1]
+    pw = w + 2
+    row = free[padded_row - 1]
+    base = padded_row * pw + 1
+    for c in range(w):
+        if row[c]:
+            dist[base + c] = UNREACHED
 
 
 @nb.njit(cache=True, nogil=True)
@@ -80,7 +95,7 @@ def place_sites(dist, labels, seeds, seed_labels):
 
 @nb.njit(cache=True, nogil=True)
 def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-         waypoint, site_rc, want_waypoints, row0=0, col0=0, limit=UNREACHED):
+         waypoint, site_rc, want_waypoints, row0, col0, affected, gained, limit):
     """Run the bucket queue from ``seeds`` until it is empty (returns 0) or a bucket is
     nearly full (returns 1; enlarge ``buckets`` and call again: ``cursor`` holds where to
     resume).
@@ -98,10 +113,21 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
     holds the sites' positions in cell coordinates). On a window of a larger map whose
     cell (0, 0) is the map's (row0, col0), ``site_rc`` and the waypoints are the map's.
 
+    ``affected`` (one flag per label) and ``gained`` (per label: min row, max row, min
+    col, max col, padded) record what the queue changed, when ``affected`` is not empty:
+    every label a cell was taken from or given to is flagged, and each cell given to a
+    label widens that label's box (an incremental update then redoes those labels'
+    moments alone; see gridcov.incremental).
+
     ``limit`` (fixed point) is the cutoff of range-limited cells: no cell gets a distance
     above it, so the fronts stop there and the work falls with it.
     """
+    track = affected.shape[0] > 0
     cap = buckets.shape[1] - _BUCKET_MARGIN
+    # unsigned cell and bucket indices: numba checks every signed index for a negative
+    # value to wrap around, which costs 15-20 % here (measured)
+    upw = np.uint64(pw)
+    one_step = np.uint64(1)
     one = np.int64(1) << shift
     diagonal = np.int64(round(SQRT2 * 2.0 ** shift))
     n_seeds = seeds.shape[0]
@@ -143,54 +169,100 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
                 cursor[2] = empty_run
                 cursor[3] = nxt
                 return 1
-            v = buckets[b, i]
+            v = np.uint64(buckets[np.uint64(b), np.uint64(i)])
             i += 1
             lab = labels[v]
             dv = dist[v]
             if want_waypoints:
-                _first_waypoint_at(v, lab, dv, pw, one, diagonal, dist, labels, waypoint, site_rc,
-                                   row0, col0)
+                _first_waypoint_at(np.int64(v), lab, dv, pw, one, diagonal, dist, labels, waypoint,
+                                   site_rc, row0, col0)
             if dv + one > limit:       # cutoff: no step from v stays within it
                 continue
-            dn = dist[v - pw]
-            de = dist[v + 1]
-            ds = dist[v + pw]
-            dw = dist[v - 1]
+            north = v - upw
+            south = v + upw
+            dn = dist[north]
+            de = dist[v + one_step]
+            ds = dist[south]
+            dw = dist[v - one_step]
             nd = dv + one
-            nb_ = (nd >> shift) & 3
-            for u, du in ((v - pw, dn), (v + 1, de), (v + pw, ds), (v - 1, dw)):
+            nb_ = np.uint64((nd >> shift) & 3)
+            for u, du in ((north, dn), (v + one_step, de), (south, ds), (v - one_step, dw)):
                 if nd < du:
+                    if track:   # what changed, for the update's moments
+                        old = labels[u]
+                        if old >= 0:
+                            affected[old] = 1
+                        affected[lab] = 1
+                        r = np.int64(u // upw)
+                        c = np.int64(u) - r * pw
+                        gained[lab, 0] = min(gained[lab, 0], r)
+                        gained[lab, 1] = max(gained[lab, 1], r)
+                        gained[lab, 2] = min(gained[lab, 2], c)
+                        gained[lab, 3] = max(gained[lab, 3], c)
                     dist[u] = nd
                     labels[u] = lab
-                    buckets[nb_, blen[nb_]] = u
+                    buckets[nb_, np.uint64(blen[nb_])] = u
                     blen[nb_] += 1
                 elif nd == du and lab < labels[u]:
+                    if track:   # what changed, for the update's moments
+                        old = labels[u]
+                        if old >= 0:
+                            affected[old] = 1
+                        affected[lab] = 1
+                        r = np.int64(u // upw)
+                        c = np.int64(u) - r * pw
+                        gained[lab, 0] = min(gained[lab, 0], r)
+                        gained[lab, 1] = max(gained[lab, 1], r)
+                        gained[lab, 2] = min(gained[lab, 2], c)
+                        gained[lab, 3] = max(gained[lab, 3], c)
                     labels[u] = lab
                     if push_ties:
-                        buckets[nb_, blen[nb_]] = u
+                        buckets[nb_, np.uint64(blen[nb_])] = u
                         blen[nb_] += 1
             if dv + diagonal > limit:  # cutoff
                 continue
             # diagonals: only where both orthogonal cells beside the step are free
             nd = dv + diagonal
-            nb_ = (nd >> shift) & 3
+            nb_ = np.uint64((nd >> shift) & 3)
             fn = dn >= 0
             fe = de >= 0
             fs = ds >= 0
             fw = dw >= 0
-            for u, ok in ((v - pw + 1, fn and fe), (v + pw + 1, fs and fe),
-                          (v + pw - 1, fs and fw), (v - pw - 1, fn and fw)):
+            for u, ok in ((north + one_step, fn and fe), (south + one_step, fs and fe),
+                          (south - one_step, fs and fw), (north - one_step, fn and fw)):
                 if ok:
                     du = dist[u]
                     if nd < du:
+                        if track:   # what changed, for the update's moments
+                            old = labels[u]
+                            if old >= 0:
+                                affected[old] = 1
+                            affected[lab] = 1
+                            r = np.int64(u // upw)
+                            c = np.int64(u) - r * pw
+                            gained[lab, 0] = min(gained[lab, 0], r)
+                            gained[lab, 1] = max(gained[lab, 1], r)
+                            gained[lab, 2] = min(gained[lab, 2], c)
+                            gained[lab, 3] = max(gained[lab, 3], c)
                         dist[u] = nd
                         labels[u] = lab
-                        buckets[nb_, blen[nb_]] = u
+                        buckets[nb_, np.uint64(blen[nb_])] = u
                         blen[nb_] += 1
                     elif nd == du and lab < labels[u]:
+                        if track:   # what changed, for the update's moments
+                            old = labels[u]
+                            if old >= 0:
+                                affected[old] = 1
+                            affected[lab] = 1
+                            r = np.int64(u // upw)
+                            c = np.int64(u) - r * pw
+                            gained[lab, 0] = min(gained[lab, 0], r)
+                            gained[lab, 1] = max(gained[lab, 1], r)
+                            gained[lab, 2] = min(gained[lab, 2], c)
+                            gained[lab, 3] = max(gained[lab, 3], c)
                         labels[u] = lab
                         if push_ties:
-                            buckets[nb_, blen[nb_]] = u
+                            buckets[nb_, np.uint64(blen[nb_])] = u
                             blen[nb_] += 1
         blen[b] = 0
         cur += 1
@@ -245,10 +317,8 @@ def finalize_distance(dist, labels, resolution, shift, start, stop):
     out = dist.view(np.float64)
     scale = resolution / 2.0 ** shift
     for i in range(start, stop):
-        if labels[i] < 0:
-            out[i] = np.inf
-        else:
-            out[i] = np.float64(dist[i]) * scale
+        ui = np.uint64(i)   # unsigned and a select: the loop vectorises
+        out[ui] = np.float64(dist[ui]) * scale if labels[ui] >= 0 else np.inf
 
 
 def cutoff(radius_m: float, resolution: float, shift: int) -> np.int64:
@@ -275,12 +345,15 @@ def fixed_point_shift(free_cells: int) -> int:
 
 
 def run_queue(dist, labels, pw, shift, seeds, seed_keys, push_ties, waypoint, site_rc,
-              want_waypoints, capacity, row0=0, col0=0, limit=UNREACHED):
-    """``grow`` until done, enlarging the buckets whenever it asks (``limit``: its cutoff)."""
+              want_waypoints, capacity, row0=0, col0=0, affected=None, gained=None, limit=UNREACHED):
+    """``grow`` until done, enlarging the buckets whenever it asks; ``affected`` and
+    ``gained`` record what changed (see ``grow``), when given; ``limit``: its cutoff."""
     buckets, blen = bucket_store(capacity, dist.shape[0])
     cursor = np.zeros(4, dtype=np.int64)
+    if affected is None:
+        affected, gained = _NOT_TRACKED
     while grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-               waypoint, site_rc, want_waypoints, row0, col0, limit):
+               waypoint, site_rc, want_waypoints, row0, col0, affected, gained, limit):
         buckets = enlarge(buckets)
 
 

@@ -29,6 +29,8 @@ import math
 import numba as nb
 import numpy as np
 
+from .. import config
+from .._parallel import map_tasks
 from .common import segment_is_free
 
 OBSTACLE = np.uint8(0)
@@ -36,7 +38,10 @@ FAR = np.uint8(1)
 TRIAL = np.uint8(2)
 FROZEN = np.uint8(3)
 SEED = np.uint8(4)   # exact seed value, waiting in the queue; never recomputed
+REVISIT = np.uint8(5)        # frozen before a join, waiting to update its neighbours again
+FROZEN_AGAIN = np.uint8(6)   # frozen during a join
 UNLABELLED = np.int32(np.iinfo(np.int32).min)  # ~UNLABELLED is larger than any site
+REOPEN_SLACK = 1.0   # cells: a join reopens a cell for its own site only past this
 _MARGIN = 8
 
 
@@ -135,7 +140,7 @@ def _first_waypoint_at(v, lab, T, labels, pw, h, waypoint, site_rc, slack):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
-          buckets, blen, cursor, want_waypoints, site_rc, visible_slack, limit=np.inf):
+          buckets, blen, cursor, want_waypoints, site_rc, visible_slack, seeds, seed_keys, rejoin, limit):
     """Freeze cells in bucket order until the queue is empty (returns 0) or a bucket may
     be full (returns 1; enlarge ``buckets`` and call again with the same cursor).
 
@@ -145,6 +150,17 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     at its neighbours (the candidates of other sites there depend on cells that did
     not change), so only that one is recomputed and compared with the current best.
 
+    ``seeds``, sorted by ``seed_keys`` (their travel times), enter the queue when their
+    bucket comes up; cells placed in ``buckets`` beforehand are there from the start.
+    ``rejoin``: the join of a split march (see ``march_split``). Cells in state REVISIT
+    were frozen before and are frozen again, updating their neighbours once more; a
+    cell frozen before (FROZEN or REVISIT) is opened again by a lower value of another
+    site, or of its own site by more than ``REOPEN_SLACK`` cells (smaller differences
+    are the untidy queue's own, and opening for them would redo the whole map); cells
+    frozen in the join are FROZEN_AGAIN and stay frozen.
+
+    ``cursor`` = [current bucket, position in it, empty buckets in a row, next seed].
+
     ``limit`` (metres) is the cutoff of range-limited cells: a time above it is never
     given, so the fronts stop there.
     """
@@ -153,18 +169,44 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     cap = buckets.shape[1] - _MARGIN
     h = resolution
     inv_width = 1.0 / bucket_width
+    slack = REOPEN_SLACK * resolution
+    # unsigned cell and bucket indices: numba checks every signed index for a negative
+    # value to wrap around, a large share of this loop's work
+    upw = np.uint64(pw)
+    one = np.uint64(1)
+    two = np.uint64(2)
+    umask = np.uint64(mask)
+    frozen_state = FROZEN_AGAIN if rejoin else FROZEN
+    n_seeds = seeds.shape[0]
     cur = cursor[0]
     i = cursor[1]
     empty_run = cursor[2]
+    nxt = cursor[3]
     fullest = 0
     for s in range(n_buckets):
         fullest = max(fullest, blen[s])
     while True:
-        b = cur & mask
+        b = np.uint64(cur) & umask
+        while nxt < n_seeds and int(seed_keys[nxt] * inv_width) <= cur:
+            if blen[b] >= cap:
+                cursor[0] = cur
+                cursor[1] = i
+                cursor[2] = empty_run
+                cursor[3] = nxt
+                return 1
+            buckets[b, np.uint64(blen[b])] = seeds[nxt]
+            blen[b] += 1
+            fullest = max(fullest, blen[b])
+            nxt += 1
         if blen[b] == 0:
             empty_run += 1
             if empty_run > n_buckets:
-                break
+                if nxt >= n_seeds:
+                    break
+                cur = int(seed_keys[nxt] * inv_width)   # skip to the next seed's bucket
+                empty_run = 0
+                i = 0
+                continue
             cur += 1
             i = 0
             continue
@@ -174,89 +216,224 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                 cursor[0] = cur
                 cursor[1] = i
                 cursor[2] = empty_run
+                cursor[3] = nxt
                 return 1
-            v = buckets[b, i]
+            v = np.uint64(buckets[b, np.uint64(i)])
             i += 1
             sv = state[v]
-            if sv != TRIAL and sv != SEED:
+            if sv == TRIAL or sv == SEED:
+                lab = ~labels[v]
+                labels[v] = lab
+            elif sv == REVISIT:
+                lab = labels[v]
+            else:
                 continue
-            state[v] = FROZEN
-            lab = ~labels[v]
-            labels[v] = lab
+            state[v] = frozen_state
             if want_waypoints and sv == TRIAL:
-                _first_waypoint_at(v, lab, T, labels, pw, resolution, waypoint, site_rc,
+                _first_waypoint_at(np.int64(v), lab, T, labels, pw, resolution, waypoint, site_rc,
                                    visible_slack)
             for q in range(4):
                 if q == 0:
-                    u = v - pw
+                    u = v - upw
                 elif q == 1:
-                    u = v + 1
+                    u = v + one
                 elif q == 2:
-                    u = v + pw
+                    u = v + upw
                 else:
-                    u = v - 1
+                    u = v - one
                 su = state[u]
-                if su != FAR and su != TRIAL:
+                was_frozen = rejoin and (su == FROZEN or su == REVISIT)
+                if su != FAR and su != TRIAL and not was_frozen:
                     continue
                 # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
-                te = T[u + 1] if labels[u + 1] == lab else np.inf
-                tw = T[u - 1] if labels[u - 1] == lab else np.inf
-                tn = T[u - pw] if labels[u - pw] == lab else np.inf
-                ts = T[u + pw] if labels[u + pw] == lab else np.inf
+                te = T[u + one] if labels[u + one] == lab else np.inf
+                tw = T[u - one] if labels[u - one] == lab else np.inf
+                tn = T[u - upw] if labels[u - upw] == lab else np.inf
+                ts = T[u + upw] if labels[u + upw] == lab else np.inf
+                # b0, b1: the upwind value on each axis; f0, f1: the cell beyond it
                 if te <= tw:
                     b0 = te
-                    n0 = u + 1
-                    step0 = 1
+                    f0 = u + two
                 else:
                     b0 = tw
-                    n0 = u - 1
-                    step0 = -1
+                    f0 = u - two
                 if tn <= ts:
                     b1 = tn
-                    n1 = u - pw
-                    step1 = -pw
+                    f1 = u - upw - upw
                 else:
                     b1 = ts
-                    n1 = u + pw
-                    step1 = pw
+                    f1 = u + upw + upw
                 has0 = b0 < np.inf
                 has1 = b1 < np.inf
                 a0 = 1.0
                 a1 = 1.0
                 if order == 2:
-                    if has0 and labels[n0 + step0] == lab and T[n0 + step0] <= b0:
+                    if has0 and labels[f0] == lab and T[f0] <= b0:
                         a0 = 2.25
-                        b0 = (4.0 * b0 - T[n0 + step0]) * (1.0 / 3.0)
-                    if has1 and labels[n1 + step1] == lab and T[n1 + step1] <= b1:
+                        b0 = (4.0 * b0 - T[f0]) * (1.0 / 3.0)
+                    if has1 and labels[f1] == lab and T[f1] <= b1:
                         a1 = 2.25
-                        b1 = (4.0 * b1 - T[n1 + step1]) * (1.0 / 3.0)
+                        b1 = (4.0 * b1 - T[f1]) * (1.0 / 3.0)
                 t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
                 if t > limit:          # cutoff
                     continue
                 t_old = T[u]
-                if t < t_old or (t == t_old and lab < ~labels[u]):
-                    T[u] = t
-                    labels[u] = ~lab
-                    state[u] = TRIAL
-                    bucket = int(t * inv_width)
-                    if bucket < cur:
-                        bucket = cur
-                    # an entry waiting in this same bucket already stands for u
-                    if su == FAR or bucket < max(cur, int(t_old * inv_width)):
-                        slot = bucket & mask
-                        buckets[slot, blen[slot]] = u
-                        blen[slot] += 1
-                        if blen[slot] > fullest:
-                            fullest = blen[slot]
+                if was_frozen:
+                    owner = labels[u]
+                    if owner == lab:
+                        if not t < t_old - slack:
+                            continue
+                    elif not (t < t_old or (t == t_old and lab < owner)):
+                        continue
+                elif not (t < t_old or (t == t_old and lab < ~labels[u])):
+                    continue
+                T[u] = t
+                labels[u] = ~lab
+                state[u] = TRIAL
+                bucket = int(t * inv_width)
+                if bucket < cur:
+                    bucket = cur
+                # an entry waiting in this same bucket already stands for u
+                if su != TRIAL or bucket < max(cur, int(t_old * inv_width)):
+                    slot = np.uint64(bucket) & umask
+                    buckets[slot, np.uint64(blen[slot])] = u
+                    blen[slot] += 1
+                    if blen[slot] > fullest:
+                        fullest = blen[slot]
         blen[b] = 0
         cur += 1
         i = 0
     cursor[0] = cur
     cursor[1] = 0
     cursor[2] = empty_run
+    cursor[3] = nxt
     return 0
 
 
-# names the fast-marching setup in gridcov.partition uses
+@nb.njit(cache=True, nogil=True)
+def init_rows(free, state, T, labels, row_start, row_stop):
+    """Padded rows [row_start, row_stop) of the state (OBSTACLE or FAR), travel times
+    (inf) and labels (UNLABELLED) from an (H, W) mask; rows 0 and H + 1 are the border."""
+    h, w = free.shape
+    pw = w + 2
+    for pr in range(row_start, row_stop):
+        base = np.uint64(pr * pw)
+        for pc in range(pw):
+            i = base + np.uint64(pc)
+            inside = pr >= 1 and pr <= h and pc >= 1 and pc <= w
+            state[i] = FAR if inside and free[pr - 1, pc - 1] else OBSTACLE
+            T[i] = np.inf
+            labels[i] = UNLABELLED
+
+
+@nb.njit(cache=True, nogil=True)
+def unlabel_unreached(labels, start, stop):
+    """-1 for every cell no site reached (every reached cell ends frozen, labelled >= 0)."""
+    for i in range(start, stop):
+        ui = np.uint64(i)
+        if labels[ui] < 0:
+            labels[ui] = -1
+
+
+def _n_buckets() -> int:
+    # live buckets span the seeds' radius plus one cell of travel time, plus slack
+    radius = float(config.FMM_SEED_RADIUS)
+    return 1 << int(math.ceil(math.log2((radius + 1.0) / float(config.FMM_BUCKET_WIDTH) + 3)))
+
+
+def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoints, site_rc,
+           seeds=None, rejoin=False, capacity=4096, limit=np.inf):
+    """``march`` to the end: ``placed`` cells in their buckets from the start (in order),
+    ``seeds`` (sorted by travel time) entering as their buckets come up; ``limit``: the
+    cutoff (metres) of range-limited cells."""
+    width = resolution * float(config.FMM_BUCKET_WIDTH)
+    n_buckets = _n_buckets()
+    capacity = max(capacity, len(placed))
+    buckets = np.empty((n_buckets, capacity + _MARGIN), dtype=np.int32 if len(T) < 2 ** 31 else np.int64)
+    blen = np.zeros(n_buckets, dtype=np.int64)
+    slots = (T[placed] / width).astype(np.int64) & (n_buckets - 1)
+    for slot in range(n_buckets):
+        members = placed[slots == slot]
+        buckets[slot, : len(members)] = members
+        blen[slot] = len(members)
+    if seeds is None:
+        seeds = np.zeros(0, dtype=np.int64)
+    keys = T[seeds]
+    cursor = np.zeros(4, dtype=np.int64)
+    while march(state, T, labels, first, pw, resolution, order, width, buckets, blen, cursor, want_waypoints,
+                site_rc, float(config.FMM_VISIBLE_SLACK), seeds, keys, rejoin, float(limit)):
+        bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - _MARGIN) + _MARGIN), dtype=buckets.dtype)
+        bigger[:, : buckets.shape[1]] = buckets
+        buckets = bigger
+
+
+def march_seeded(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
+                 limit=np.inf):
+    """March from the ``seeded`` cells (see ``_seed``) over the whole map, then give the
+    cells no site reaches the label -1.
+
+    A map with at least ``config.FMM_SPLIT_MIN_CELLS`` free cells (and 64 rows) is
+    marched as two halves and their join (``march_split``), on two threads when there
+    are two, one after the other otherwise: the result depends on the map, never on
+    the cores."""
+    h, w = free.shape
+    pw = w + 2
+    n = len(T)
+    if h >= 64 and int(np.count_nonzero(free)) >= config.FMM_SPLIT_MIN_CELLS:
+        march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints, limit)
+    else:
+        _march(state, T, labels, first, pw, resolution, order, seeded, want_waypoints, site_rc,
+               capacity=max(4096, 4 * (h + w)), limit=limit)
+    map_tasks(lambda span: unlabel_unreached(labels, *span), [(0, n // 2), (n // 2, n)], n)
+
+
+def march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
+                limit=np.inf):
+    """Fast marching as two halves and their join.
+
+    One map row (``cut_row``, chosen from the map and the sites alone) becomes a wall
+    for a while; the halves above and below it march at once from their own seeds.
+    Then the row is opened: its seeds and the frozen cells beside it (REVISIT) start a
+    march of the join, which freezes the row and opens again any cell another site now
+    reaches sooner, and so on outward, as the marcher had done on the whole map (it
+    differs from that only by the order within buckets, as the untidy queue does
+    anyway)."""
+    h, w = free.shape
+    pw = w + 2
+    cut = cut_row(free, site_rc)
+    wall = slice((cut + 1) * pw, (cut + 2) * pw)
+    row_state = state[wall].copy()
+    state[wall] = OBSTACLE
+    seed_rows = seeded // pw
+    halves = [seeded[seed_rows < cut + 1], seeded[seed_rows > cut + 1]]
+    map_tasks(lambda placed: _march(state, T, labels, first, pw, resolution, order, placed, want_waypoints,
+                                    site_rc, capacity=max(4096, 2 * (h + w)), limit=limit), halves)
+    state[wall] = row_state
+    beside = np.arange(cut * pw, (cut + 3) * pw)
+    beside = beside[(state[beside] == FROZEN) | (state[beside] == SEED)]
+    state[beside[state[beside] == FROZEN]] = REVISIT
+    order_by_time = np.argsort(T[beside], kind="stable")
+    _march(state, T, labels, first, pw, resolution, order, np.zeros(0, dtype=np.int64), want_waypoints, site_rc,
+           seeds=beside[order_by_time], rejoin=True, capacity=max(4096, 4 * (h + w)), limit=limit)
+
+
+def cut_row(free: np.ndarray, site_rc: np.ndarray) -> int:
+    """The map row ``march_split`` walls off: where half the free cells lie above,
+    moved within 1/32 of the rows to the row with the fewest free cells and no site
+    within the seeding radius and a cell of it (a thin row is crossed by fewer fronts);
+    from the map and the sites alone, so the result is the same on any machine."""
+    h = free.shape[0]
+    above = np.cumsum(np.count_nonzero(free, axis=1))
+    target = int(np.clip(np.searchsorted(above, above[-1] / 2), 1, h - 2))
+    reach = max(1, h // 32)
+    rows = np.arange(max(1, target - reach), min(h - 2, target + reach) + 1)
+    in_row = np.diff(above, prepend=0)[rows]
+    near = float(config.FMM_SEED_RADIUS) + 1.0
+    near_site = (np.abs(rows[:, None] - site_rc[None, :, 0]) <= near).any(axis=1) if len(site_rc) else \
+        np.zeros(len(rows), dtype=bool)
+    best = np.lexsort((np.abs(rows - target), near_site, in_row))[0]
+    return int(rows[best])
+
+
+# the name the fast-marching setup in gridcov.partition uses
 seed_sites = _seed
-BUCKET_MARGIN = _MARGIN

@@ -153,3 +153,18 @@ def to_metres(dist, labels, resolution, shift, out_dist, out_labels, start, stop
         lab = labels[i]
         out_labels[i] = lab
         out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf
+
+
+@nb.njit(cache=True, nogil=True)
+def to_metres_in(dist, labels, resolution, shift, out_dist, out_labels, pw, boxes):
+    """``to_metres`` on the cells of some boxes (min row, max row, min col, max col of the
+    map; they may overlap) only: what changed since ``out_dist``/``out_labels`` were made."""
+    scale = resolution / 2.0 ** shift
+    for b in range(boxes.shape[0]):
+        for r in range(boxes[b, 0], boxes[b, 1] + 1):
+            base = (r + 1) * pw + 1
+            for c in range(boxes[b, 2], boxes[b, 3] + 1):
+                i = np.uint64(base + c)
+                lab = labels[i]
+                out_labels[i] = lab
+                out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf

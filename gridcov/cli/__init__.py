@@ -14,6 +14,7 @@ import warnings
 import click
 
 from ..errors import GridcovError
+from .compile import compile_
 from .info import info
 from .partition import partition
 from .render import render
@@ -36,7 +37,7 @@ def cli():
     """
 
 
-for command in (run, sweep, partition, info, render, ros):
+for command in (run, sweep, partition, info, render, ros, compile_):
     cli.add_command(command)
 
 

@@ -68,7 +68,7 @@ quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress out
 
 class ProgressLine:
     """A progress line on stderr: rewritten in place on a terminal, a line per tenth of
-    the work otherwise (logs)."""
+    the work otherwise (logs), and one when a deployment turns to its next start."""
 
     def __init__(self, label: str, stream=None):
         self.label = label
@@ -77,6 +77,7 @@ class ProgressLine:
         self.t0 = time.perf_counter()
         self.event = None
         self.tenth = -1
+        self.start = None
         self.open = False
 
     def __call__(self, event: str, done: int, total: int, detail: str) -> None:
@@ -93,8 +94,9 @@ class ProgressLine:
         else:
             # a line when the work enters another tenth (counters may jump: Lloyd steps of a search)
             tenth = 10 * done // max(total, 1)
-            if tenth > self.tenth or done == total:
-                self.tenth = tenth
+            start = detail.split(",", 1)[0] if event == "deploy" else None
+            if tenth > self.tenth or done == total or start != self.start:
+                self.tenth, self.start = tenth, start
                 self.stream.write(text + "\n")
                 self.stream.flush()
 

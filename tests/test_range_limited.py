@@ -143,6 +143,21 @@ def test_two_core_split_with_a_cutoff():
     np.testing.assert_array_equal(one.distance, two.distance)
 
 
+def test_split_fast_marching_with_a_cutoff(monkeypatch):
+    """Fast marching in two halves and their join, fronts stopped at r: the unlimited
+    split march cut at r, the same on one thread and on two."""
+    monkeypatch.setattr(gridcov.config, "FMM_SPLIT_MIN_CELLS", 0)
+    grid = synthetic.office(12.0, 12.0, 0.05)       # 240 x 240: marched in two halves
+    sites = gridcov.start_positions(grid, 12, "random", seed=5)
+    full = geodesic_voronoi(grid, sites, method="fmm")
+    for threads in (1, 2):
+        monkeypatch.setattr(gridcov.config, "THREADS", threads)
+        part = geodesic_voronoi(grid, sites, method="fmm", radius=1.7)
+        keep = full.distance <= 1.7
+        np.testing.assert_array_equal(part.labels, np.where(keep, full.labels, -1))
+        np.testing.assert_array_equal(part.distance, np.where(keep, full.distance, np.inf))
+
+
 @pytest.mark.parametrize("radius,text", [
     (0, "radius: expected a number > 0 in metres (inf: no limit), got 0"),
     (-1.0, "radius: expected a number > 0 in metres (inf: no limit), got -1.0"),

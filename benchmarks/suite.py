@@ -518,7 +518,7 @@ def section_compile(quick: bool, repeats: int) -> list:
             for name, cache, command in (("run_cold", "cold", readme_run + ["--out", f"{tmp}/cold"]),
                                          ("compile", "compiled", [str(gridcov_cli), "compile"]),
                                          ("run_after_compile", "compiled", readme_run + ["--out", f"{tmp}/after"])):
-                env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / cache)}
+                env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / f"cache-{cache}")}
                 t0 = time.perf_counter()
                 subprocess.run(command, env=env, capture_output=True, text=True, check=True, cwd=ROOT)
                 out[name] = time.perf_counter() - t0

@@ -49,7 +49,7 @@ from .sites import prepare_sites
 from .sensing import Sensing, check_partition
 from .starts import resolve_start, start_positions
 from .coverage_run import CoverageRun
-from .stepping import RunRecord, Step, StopRule, Trajectory, iter_steps
+from .stepping import RunRecord, Step, StopRule, Trajectory, iter_steps, stop_tolerance
 
 
 class Coverage:
@@ -74,7 +74,7 @@ class Coverage:
 
     def __init__(self, grid: GridMap, start, *, density=None, method: str = "dijkstra",
                  centroid: str = "projected", max_speed=None, dt: float = 1.0,
-                 tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
+                 tol: float | None = None, patience: int = 3, sensing: Sensing | None = None,
                  order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
                  capacity=None, balance_tol: float = DEFAULT_TOL,
                  balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
@@ -86,7 +86,7 @@ class Coverage:
         self.method = choice(method, "method", METHODS)
         self.centroid = choice(centroid, "centroid", CENTROID_LAWS)
         self.dt = positive_number(dt, "dt")
-        self.tol = positive_number(tol, "tol", allow_zero=True)
+        self.tol = stop_tolerance(tol, grid.resolution)
         self.patience = positive_int(patience, "patience")
         if sensing is not None and not isinstance(sensing, Sensing):
             raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
@@ -345,7 +345,7 @@ class Coverage:
 
 def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = "dijkstra",
           centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
-          tol: float = 0.01, patience: int = 3, sensing: Sensing | None = None,
+          tol: float | None = None, patience: int = 3, sensing: Sensing | None = None,
           robots: int | None = None, seed=0, order: int = 2, incremental: bool = True, weights=None,
           kind: str = "power", capacity=None, balance_tol: float = DEFAULT_TOL,
           balance_iterations: int = DEFAULT_ITERATIONS, feedforward: str | None = None,
@@ -380,7 +380,8 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
     dt : float
         Seconds per step.
     tol, patience : float, int
-        Converged when no robot moved more than ``tol`` metres for ``patience`` steps;
+        Converged when no robot moved more than ``tol`` metres for ``patience`` steps
+        (default ``tol``: 0.2 of a cell, :data:`gridcov.stepping.TOL_CELLS`);
         a run whose robots come back to where they stood before stops too (a cycle; see
         :class:`StopRule`), not converged.
     sensing : Sensing, optional

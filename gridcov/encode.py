@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import os
 import queue
+import shutil
+import tempfile
 import threading
 from pathlib import Path
 
 import numpy as np
 
-from ._atomic import refuse_existing, temporary_beside
+from ._atomic import atomic_path, refuse_existing, temporary_beside
 
 TRANSPARENT = 255          # GIF palette index that frames use for "unchanged since the last one"
 _BITS = 6                  # bits per channel of the RGB -> palette lookup table
@@ -183,6 +185,7 @@ class AnimationWriter:
         self.frames = 0
         self._video = None
         self._video_tmp = None
+        self._video_dir = None       # a private folder, when the target's name is not UTF-8
         self._size = None
         self._last = None
 
@@ -207,7 +210,12 @@ class AnimationWriter:
 
         h, w = self._size
         # OpenCV picks the container from the name, so the temporary name ends in .mp4
-        self._video_tmp = temporary_beside(self.mp4_path, ".tmp.mp4")
+        try:
+            os.fsencode(self.mp4_path).decode("utf-8")
+            self._video_tmp = temporary_beside(self.mp4_path, ".tmp.mp4")
+        except UnicodeDecodeError:   # OpenCV crashes on a path that is not UTF-8: encode elsewhere
+            self._video_dir = Path(tempfile.mkdtemp(prefix="gridcov-video-"))
+            self._video_tmp = self._video_dir / "animation.tmp.mp4"
         writer = cv2.VideoWriter(str(self._video_tmp), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
         if not writer.isOpened():
             writer.release()
@@ -219,6 +227,9 @@ class AnimationWriter:
     def _discard_video(self) -> None:
         if self._video_tmp is not None and self._video_tmp.exists():
             self._video_tmp.unlink()
+        if self._video_dir is not None:          # only the private folder made for this video
+            shutil.rmtree(self._video_dir, ignore_errors=True)
+            self._video_dir = None
         self._video_tmp = None
 
     def close(self) -> dict:
@@ -236,7 +247,11 @@ class AnimationWriter:
                 self._video = None
                 if self._video_tmp.stat().st_size == 0:
                     raise OSError("the encoder wrote nothing")
-                os.replace(self._video_tmp, self.mp4_path)
+                if self._video_dir is None:
+                    os.replace(self._video_tmp, self.mp4_path)
+                else:
+                    with atomic_path(self.mp4_path, overwrite=True) as tmp:
+                        shutil.copyfile(self._video_tmp, tmp)
                 out["mp4"] = self.mp4_path
             if self.gif is not None:
                 out["gif"] = self.gif.close()

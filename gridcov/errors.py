@@ -59,6 +59,23 @@ class SweepError(GridcovError, OSError):
     """A sweep cannot go on: its folder, its cluster or its scheduler."""
 
 
+class FolderBusyError(GridcovError, OSError):
+    """A run or sweep folder is locked by another live gridcov process."""
+
+
+class OutputWriteError(GridcovError, OSError):
+    """An output could not be written (disk full, read-only folder, no permission).
+
+    Not the user's input at fault: the CLI exits 1. The message names the path, the
+    system's reason and what was kept."""
+
+    exit_code = 1
+
+
+class WaitTimeoutError(GridcovError, TimeoutError):
+    """Something gridcov waited for did not answer in time (a scheduler, a robot process)."""
+
+
 # Bounded rendering of containers: a YAML document can nest shared lists (aliases) so
 # that a plain repr would be exponentially long.
 _short_repr = reprlib.Repr()

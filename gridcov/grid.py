@@ -15,12 +15,14 @@ Conventions
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import ndimage
 
 from . import config
 from ._validate import as_cells, as_points, positive_number, readonly
-from .errors import CellLimitError, InputError, describe
+from .errors import CellLimitError, GridcovWarning, InputError, describe
 
 _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
@@ -60,6 +62,35 @@ def check_extent(shape, resolution: float, origin: tuple[float, float]) -> None:
         raise InputError(f"origin: the map's corners must lie within {MAX_COORDINATE:g} m of (0, 0), "
                          f"got origin ({origin[0]:g}, {origin[1]:g}) and an extent of "
                          f"{w * resolution:g} x {h * resolution:g} m")
+
+
+def check_frame(shape, resolution: float, origin: tuple[float, float]) -> None:
+    """Refuse a map whose cells do not map back to themselves in float64: the centre of
+    every cell, taken to world metres and back (as :meth:`GridMap.cell_to_world` and
+    :meth:`GridMap.world_to_cell` do), must land in the same cell. Far from (0, 0) the
+    spacing of float64 numbers grows past a cell (about ``resolution * 2**51`` metres);
+    warns where coordinates keep less than a millionth of a cell."""
+    h, w = shape
+    ox, oy = origin
+    cols = np.arange(w, dtype=np.float64)
+    rows = np.arange(h, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = ox + (cols + 0.5) * resolution
+        y = oy + (h - 0.5 - rows) * resolution
+        bad_cols = int(np.count_nonzero(np.floor((x - ox) / resolution) != cols))
+        bad_rows = int(np.count_nonzero(h - 1 - np.floor((y - oy) / resolution) != rows))
+    if bad_cols or bad_rows:
+        bad = bad_cols * h + bad_rows * w - bad_cols * bad_rows
+        limit = resolution * 2.0 ** 51
+        raise InputError(f"origin: ({ox:g}, {oy:g}) m with cells of {resolution:g} m: {bad} of the {h * w} "
+                         f"cells do not map back to themselves in float64 (coordinates must stay within "
+                         f"about {limit:.3g} m of (0, 0) at this resolution: resolution x 2^51); move the "
+                         f"origin nearer (0, 0)")
+    far = max(abs(ox), abs(ox + w * resolution), abs(oy), abs(oy + h * resolution))
+    if np.spacing(far) > 1e-6 * resolution:
+        warnings.warn(f"origin: coordinates near {far:.3g} m keep only {np.spacing(far) / resolution:.2g} "
+                      f"of a {resolution:g} m cell in float64; results depend on the origin there; move it "
+                      f"nearer (0, 0)", GridcovWarning, stacklevel=4)
 
 
 def _as_array(value, name: str) -> np.ndarray:
@@ -120,6 +151,7 @@ class GridMap:
         if org.shape[0] != 1 or not np.isfinite(org).all():
             raise InputError(f"origin: expected one finite (x, y) pair, got {describe(origin)}")
         check_extent(free_arr.shape, res, (float(org[0, 0]), float(org[0, 1])))
+        check_frame(free_arr.shape, res, (float(org[0, 0]), float(org[0, 1])))
         unk = None
         if unknown is not None:
             unk = _as_array(unknown, "unknown")
@@ -388,4 +420,4 @@ def _rebuild(free, resolution, origin, unknown, name):
     return GridMap(free, resolution, origin, unknown=unknown, name=name)
 
 
-__all__ = ["GridMap", "check_cell_limit", "check_resolution", "check_extent"]
+__all__ = ["GridMap", "check_cell_limit", "check_resolution", "check_extent", "check_frame"]

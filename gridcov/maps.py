@@ -450,7 +450,7 @@ def save_map(grid: GridMap, path, *, overwrite: bool = False) -> Path:
     except OutputExistsError:
         raise
     except OSError as exc:
-        raise MapFileError(f"{path}: cannot write the map ({exc.strerror or exc})") from None
+        raise MapFileError(f"{exc.filename or path}: cannot write the map ({exc.strerror or exc})") from None
     return path
 
 

@@ -68,6 +68,9 @@ class RunPictures:
         each :meth:`state`, and the colour bar keeps the first one's range.
     threaded : bool
         Draw on a worker thread (the default); False draws in the caller's thread.
+    clear_snapshots : bool
+        Remove every ``snapshot_t*s.png`` in ``out`` first (default); a run folder passes
+        False, having removed its own stale ones.
 
     Feed it with :meth:`state` (the state after ``t`` steps) and :meth:`moved` (the paths
     of the step that follows), then :meth:`finish`; :meth:`abort` on an error.
@@ -76,7 +79,7 @@ class RunPictures:
     def __init__(self, out, grid, start, *, name: str, dt: float = 1.0, iterations: int = 300,
                  snapshots=(), animation: bool = True, mp4: bool = True, fps: float = 10.0,
                  max_frames: int = 301, dpi: int = 150, density=None, dropped=None, numbers=None,
-                 robot_scale=None, threaded: bool = True):
+                 robot_scale=None, threaded: bool = True, clear_snapshots: bool = True):
         self.out = Path(out)
         self.grid = grid
         self.start = np.array(start, np.float64)
@@ -99,8 +102,9 @@ class RunPictures:
         self.timings = {"setup_s": 0.0, "frames_s": 0.0, "stills_s": 0.0, "plots_s": 0.0}
         self._snapped: set[float] = set()
         self._wait_s = 0.0
-        for stale in self.out.glob(SNAPSHOT_GLOB):
-            stale.unlink()
+        if clear_snapshots:      # a run folder removes only its own (its manifest says which)
+            for stale in self.out.glob(SNAPSHOT_GLOB):
+                stale.unlink()
         self.pipe = FramePipe(self._work, threaded=threaded)
         self._put(("setup",))
 

@@ -91,7 +91,7 @@ class MotionSpec:
     max_speed: float | None = 1.0
     dt: float = 1.0
     iterations: int = 300
-    tol: float = 0.01
+    tol: float | None = None        # metres; None: 0.2 of a cell (gridcov.stepping.TOL_CELLS)
     patience: int = 3
     feedforward: str | None = None     # "tvd-d1": anticipate a moving density
     objective: str = "locational"     # or "detection", with [sensing]

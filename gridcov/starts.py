@@ -11,13 +11,14 @@ everywhere (the density included: seeding weighs by it).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
 from ._validate import as_points, choice, positive_int, renamed_arguments, seed_rng
 from .choices import SEEDING_MODES, START_MODES
 from .density import as_density
-from .errors import InputError, describe
+from .errors import GridcovWarning, InputError, describe
 from .grid import GridMap
 from .incremental import SiteDistances
 from .partition import geodesic_voronoi
@@ -70,7 +71,8 @@ def resolve_start(grid: GridMap, start, robots=None, *, seed=0, density=None, sn
     ``start`` is listed positions (then ``robots``, when given, must be their number;
     ``snap`` moves positions off obstacles as :func:`gridcov.geodesic_voronoi` does) or
     a start mode, which needs ``robots`` and uses ``seed`` and ``density`` as
-    :func:`start_positions` does.
+    :func:`start_positions` does. Robots that share a cell are spread to distinct free
+    cells, with a warning (see :func:`spread_shared_cells`).
     """
     robots = None if robots is None else positive_int(robots, "robots")
     if isinstance(start, str):
@@ -79,8 +81,55 @@ def resolve_start(grid: GridMap, start, robots=None, *, seed=0, density=None, sn
         start = start_positions(grid, robots, start, seed=seed, density=density)
     elif robots is not None and len(as_points(start, name)) != robots:
         raise InputError(f"robots: expected {robots} {name} positions, got {len(as_points(start, name))}")
-    positions, _, _ = prepare_sites(grid, start, snap=snap, name=name)
-    return positions
+    positions, cells, _ = prepare_sites(grid, start, snap=snap, name=name)
+    return spread_shared_cells(grid, positions, cells, name=name)
+
+
+def spread_shared_cells(grid: GridMap, positions: np.ndarray, cells: np.ndarray, *, name: str = "start"):
+    """Positions where no two robots share a cell: the first robot (lowest index) of a
+    cell keeps its position, each other one moves to the centre of the nearest free cell
+    no robot holds (breadth first over free 4-neighbours, in index order), with a
+    :class:`GridcovWarning`. Robots in one cell would stay there for good: a cell's
+    tie goes to the lowest index, and the others get no cell to move toward."""
+    h, w = grid.shape
+    keys = cells[:, 0] * w + cells[:, 1]
+    _, first = np.unique(keys, return_index=True)
+    if len(first) == len(keys):
+        return positions
+    if len(keys) > grid.free_count:
+        raise InputError(f"{name}: {len(keys)} robots do not fit in {grid.free_count} free cells")
+    taken = set(keys[first].tolist())
+    moved = []
+    out = positions.copy()
+    keepers = set(first.tolist())
+    free = grid.free
+    for k in range(len(keys)):
+        if k in keepers:
+            continue
+        seen, queue, head, found = {int(keys[k])}, [int(keys[k])], 0, None
+        while head < len(queue):
+            key = queue[head]
+            head += 1
+            if key not in taken:
+                found = key
+                break
+            r, c = divmod(key, w)
+            for rr, cc in ((r - 1, c), (r, c - 1), (r, c + 1), (r + 1, c)):
+                nk = rr * w + cc
+                if 0 <= rr < h and 0 <= cc < w and free[rr, cc] and nk not in seen:
+                    seen.add(nk)
+                    queue.append(nk)
+        if found is None:
+            raise InputError(f"{name}[{k}]: its free component has no cell left for it (it shares cell "
+                             f"{tuple(cells[k].tolist())} with another robot)")
+        taken.add(found)
+        out[k] = grid.cell_to_world([divmod(found, w)])[0]
+        moved.append(k)
+    listed = ", ".join(f"{k} -> ({out[k, 0]:g}, {out[k, 1]:g})" for k in moved[:5])
+    more = "" if len(moved) <= 5 else f" and {len(moved) - 5} more"
+    warnings.warn(f"{name}: {len(moved)} robot(s) shared a cell with another (they would stay stacked); moved "
+                  f"them to the nearest free cells: {listed}{more}", GridcovWarning, stacklevel=3)
+    return out
 
 
 def _corner_start(grid: GridMap, n: int, component: np.ndarray) -> np.ndarray:
@@ -151,4 +200,4 @@ def seeded_start(grid: GridMap, n: int, mode: str, *, rng, component: np.ndarray
     return grid.cell_to_world(np.array(chosen))
 
 
-__all__ = ["start_positions", "resolve_start", "seeded_start", "START_MODES", "SEEDING_MODES"]
+__all__ = ["start_positions", "resolve_start", "spread_shared_cells", "seeded_start", "START_MODES", "SEEDING_MODES"]

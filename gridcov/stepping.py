@@ -37,7 +37,8 @@ import numpy as np
 
 from .choices import stop_words
 from .partition import Partition
-from .stoprule import StopRule
+from .stoprule import TOL_CELLS, StopRule, stop_tolerance
+from .stores import SERIES, MemoryStore
 
 #: What a record can keep besides positions, costs, moves and timings.
 DETAILS = ("goals", "paths", "sensing")
@@ -105,23 +106,18 @@ class RunRecord:
     and ``covered_fraction`` (T + 1,) once finished, (T,) before; ``goals`` (T, N, 2),
     ``moved`` (T, N), ``step_seconds`` (T,), ``paths`` (T,) tuples of polylines,
     ``extra(name)``. ``keep_best_partition`` also keeps the partition of the lowest cost.
+    The steps are kept by ``store`` (default: a :class:`MemoryStore`; the runner keeps
+    them in growing files).
     """
 
     def __init__(self, start, *, tol: float, patience: int, keep=DETAILS, rule: StopRule | None = None,
-                 keep_best_partition: bool = False, stages: int = 1):
+                 keep_best_partition: bool = False, stages: int = 1, store=None):
         unknown = set(keep) - set(DETAILS)
         if unknown:
             raise ValueError(f"keep: expected some of {', '.join(DETAILS)}, got {sorted(unknown)}")
         self.keep = frozenset(keep)
         self.rule = rule if rule is not None else StopRule(tol, patience, start, stages=stages)
-        self._positions = [np.array(start, dtype=np.float64)]
-        self._costs: list[float] = []
-        self._moved: list[np.ndarray] = []
-        self._seconds: list[float] = []
-        self._goals: list[np.ndarray] = []
-        self._paths: list[tuple] = []
-        self._detection: list[float] = []
-        self._covered: list[float] = []
+        self.store = store if store is not None else MemoryStore(start)
         self._extras: dict[str, list] = {}
         self._adapting: list[bool] = []
         self._state_keys: list[bytes | None] = []
@@ -131,10 +127,31 @@ class RunRecord:
         self.best_partition: Partition | None = None
         self._lowest = math.inf
 
+    @classmethod
+    def replayed(cls, store, *, tol: float, patience: int, final: tuple | None = None, extras: dict | None = None,
+                 adapting=None, state_keys=None, start_state: bytes | None = None, stages: int = 1) -> "RunRecord":
+        """The record of the steps ``store`` already holds (and the team's per-step
+        ``extras``, ``adapting`` flags and ``state_keys``), its stop rule fed them again
+        (a resumed run stops where the uninterrupted one would)."""
+        start = store.position_at(0)
+        record = cls(start, tol=tol, patience=patience, store=store,
+                     rule=StopRule(tol, patience, start, start_state=start_state, stages=stages))
+        steps = store.steps
+        record._extras = {name: list(values[:steps]) for name, values in (extras or {}).items()}
+        record._adapting = [bool(a) for a in adapting[:steps]] if adapting is not None else [False] * steps
+        record._state_keys = list(state_keys[:steps]) if state_keys is not None else [None] * steps
+        moved = store.series("moved").reshape(-1, store.n_robots).max(axis=1, initial=0.0) \
+            if steps else np.zeros(0)
+        for t in range(steps):
+            record.rule.update(math.inf if record._adapting[t] else float(moved[t]), store.position_at(t + 1),
+                               record._state_keys[t])
+        record.final = final
+        return record
+
     # -- recording -------------------------------------------------------------------------
     @property
     def steps(self) -> int:
-        return len(self._positions) - 1
+        return self.store.steps
 
     @property
     def stopped(self) -> bool:
@@ -146,24 +163,20 @@ class RunRecord:
 
     def add(self, step: Step) -> bool:
         """Record a step; True when the stop rule says the run should stop here."""
-        moved = np.array(step.moved)
-        self._costs.append(float(step.cost))
-        self._moved.append(moved)
-        self._seconds.append(float(step.seconds))
+        moved = np.array(step.moved, dtype=np.float64)
+        values = {"cost": float(step.cost), "moved": moved, "seconds": float(step.seconds)}
         if "goals" in self.keep:
-            self._goals.append(np.array(step.goals))
-        if "paths" in self.keep:
-            self._paths.append(tuple(np.array(p) for p in step.paths))
+            values["goals"] = np.array(step.goals, dtype=np.float64)
         if "sensing" in self.keep:
-            self._detection.append(float(step.detection))
-            self._covered.append(float(step.covered_fraction))
+            values.update(detection=float(step.detection), covered_fraction=float(step.covered_fraction))
+        paths = tuple(np.array(p, dtype=np.float64) for p in step.paths) if "paths" in self.keep else None
         for name, value in step.extras.items():
             self._extras.setdefault(name, []).append(value)
         self._adapting.append(bool(step.adapting))
         self._state_keys.append(step.state_key)
         self._note_best(step.cost, step.partition)
         # the positions last: a record is whole up to the last step whose positions are in
-        self._positions.append(np.array(step.new_positions, dtype=np.float64))
+        self.store.append(values, paths, np.array(step.new_positions, dtype=np.float64))
         max_moved = math.inf if step.adapting else moved.max(initial=0.0)
         return self.rule.update(max_moved, step.new_positions, step.state_key)
 
@@ -184,54 +197,57 @@ class RunRecord:
     def consistent(self) -> None:
         """Drop a step half recorded by an interruption (its positions never came in)."""
         t = self.steps
-        for series in (self._costs, self._moved, self._seconds, self._goals, self._paths, self._detection,
-                       self._covered, self._adapting, self._state_keys, *self._extras.values()):
+        self.store.truncate(t)
+        for series in (self._adapting, self._state_keys, *self._extras.values()):
             del series[t:]
 
     # -- arrays ----------------------------------------------------------------------------
     @property
     def positions(self) -> np.ndarray:
-        return np.array(self._positions)
+        return self.store.positions()
 
     def position_at(self, t: int) -> np.ndarray:
         """(N, 2) positions after ``t`` steps (-1: the latest)."""
-        return self._positions[t]
+        return self.store.position_at(t if t >= 0 else self.steps + 1 + t)
 
     @property
     def n_robots(self) -> int:
-        return len(self._positions[0])
+        return self.store.n_robots
 
-    def _with_final(self, values: list, k: int) -> np.ndarray:
-        tail = [] if self.final is None else [self.final[k]]
-        return np.array(values + tail, dtype=np.float64)
+    def _with_final(self, values: np.ndarray, k: int) -> np.ndarray:
+        tail = np.array([] if self.final is None else [self.final[k]], dtype=np.float64)
+        return np.concatenate([np.asarray(values, dtype=np.float64).reshape(-1), tail])
+
+    def _sensed(self, name: str) -> np.ndarray:
+        return self.store.series(name) if "sensing" in self.keep else np.full(self.steps, math.nan)
 
     @property
     def costs(self) -> np.ndarray:
-        return self._with_final(self._costs, 0)
+        return self._with_final(self.store.series("cost"), 0)
 
     @property
     def detection(self) -> np.ndarray:
-        return self._with_final(self._detection if "sensing" in self.keep else [math.nan] * self.steps, 1)
+        return self._with_final(self._sensed("detection"), 1)
 
     @property
     def covered_fraction(self) -> np.ndarray:
-        return self._with_final(self._covered if "sensing" in self.keep else [math.nan] * self.steps, 2)
+        return self._with_final(self._sensed("covered_fraction"), 2)
 
     @property
     def moved(self) -> np.ndarray:
-        return np.array(self._moved, dtype=np.float64).reshape(-1, self.n_robots)
+        return self.store.series("moved").reshape(-1, self.n_robots)
 
     @property
     def goals(self) -> np.ndarray:
-        return np.array(self._goals, dtype=np.float64).reshape(-1, self.n_robots, 2)
+        return self.store.series("goals").reshape(-1, self.n_robots, 2)
 
     @property
-    def paths(self) -> tuple:
-        return tuple(self._paths)
+    def paths(self):
+        return self.store.paths()
 
     @property
     def step_seconds(self) -> np.ndarray:
-        return np.array(self._seconds, dtype=np.float64)
+        return self.store.series("seconds")
 
     def extra(self, name: str) -> list:
         """The team's per-step values of ``name``, in step order."""
@@ -267,7 +283,7 @@ class RunRecord:
 
     @property
     def best_positions(self) -> np.ndarray:
-        return self._positions[self.best_step].copy()
+        return np.array(self.position_at(self.best_step))
 
     @property
     def distance_m(self) -> float:
@@ -276,8 +292,7 @@ class RunRecord:
 
     def trails(self, upto: int) -> list[np.ndarray]:
         """Per robot, the polyline travelled in the first ``upto`` steps (needs paths)."""
-        return [np.concatenate([self._positions[0][i:i + 1]] + [p[i][1:] for p in self._paths[:upto]])
-                for i in range(self.n_robots)]
+        return [self.store.trail(i, upto) for i in range(self.n_robots)]
 
     def timings(self) -> dict:
         seconds = self.step_seconds
@@ -387,4 +402,5 @@ class Trajectory:
         return self.costs
 
 
-__all__ = ["Step", "StopRule", "RunRecord", "iter_steps", "Trajectory", "DETAILS", "stop_words"]
+__all__ = ["Step", "StopRule", "RunRecord", "MemoryStore", "SERIES", "iter_steps", "Trajectory", "DETAILS", "TOL_CELLS",
+           "stop_tolerance", "stop_words"]

@@ -1,11 +1,27 @@
 """When a run stops: :class:`StopRule`, the one stopping rule of every step loop (see
-:mod:`gridcov.stepping`): settled, in a cycle, or on to a run's next stage."""
+:mod:`gridcov.stepping`): settled, in a cycle, or on to a run's next stage; and the
+default stop tolerance, a fraction of a cell (:func:`stop_tolerance`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .choices import stop_words
+from .stores import Visits
+
+#: The default stop tolerance, in cells: a run has settled when no robot moved more
+#: than this fraction of a cell for ``patience`` steps (a tolerance in metres would
+#: mean "never" on a coarse map and "at once" on a fine one).
+TOL_CELLS = 0.2
+
+
+def stop_tolerance(tol, resolution: float) -> float:
+    """The stop tolerance in metres: ``tol`` when given, else :data:`TOL_CELLS` of a cell."""
+    from ._validate import positive_number
+
+    if tol is None:
+        return TOL_CELLS * float(resolution)
+    return positive_number(tol, "tol", allow_zero=True)
 
 
 class StopRule:
@@ -36,14 +52,15 @@ class StopRule:
         self.still = 0
         self.cycle: tuple | None = None     # (step it returned to, period)
         self.start_state = start_state
-        self._seen = {self._state(start, start_state): 0}
+        self._seen = Visits()             # digests of the states seen, not their bytes
+        self._seen.set(self._state(start, start_state), 0)
         self.stages = stages
         self.stage = 0
         self.stage_steps: list[int] = []    # the steps after which a new stage began
 
-    def _state(self, positions, state: bytes | None):
-        key = self._key(positions)
-        return key if state is None else (key, state)
+    def _state(self, positions, state: bytes | None) -> bytes:
+        key = self._key(positions)        # fixed length for a team: key + state is unambiguous
+        return key if state is None else key + b"|" + state
 
     def update(self, max_moved: float, positions, state: bytes | None = None) -> bool:
         """Record a step after which no robot moved more than ``max_moved`` and the
@@ -61,7 +78,7 @@ class StopRule:
                 return False       # the earlier visit stays the one a cycle is counted from
             self.cycle = (earlier, self.steps - earlier)
             return self._stop(positions, state)
-        self._seen[key] = self.steps
+        self._seen.set(key, self.steps)
         return False
 
     def _stop(self, positions, state) -> bool:
@@ -70,7 +87,8 @@ class StopRule:
         self.stage += 1
         self.stage_steps.append(self.steps)
         self.still, self.cycle = 0, None
-        self._seen = {self._state(positions, state): self.steps}
+        self._seen = Visits()
+        self._seen.set(self._state(positions, state), self.steps)
         return False
 
     @property
@@ -103,4 +121,4 @@ def position_bits(positions) -> bytes:
     return np.asarray(positions, dtype=np.float64).tobytes()
 
 
-__all__ = ["StopRule", "position_bits"]
+__all__ = ["StopRule", "position_bits", "stop_tolerance", "TOL_CELLS"]

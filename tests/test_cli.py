@@ -69,9 +69,9 @@ def test_run_a_map_with_options(u_map, tmp_path, capsys):
     assert summary["command"] == ["gridcov", "run", str(u_map), "--robots", "4", "--iterations", "6",
                                   "--max-speed", "0.5", "--method", "fmm", "--snapshots", "2,4",
                                   "--no-animation", "--out", str(out)]
-    with np.load(out / "run.npz") as z:
-        assert z["positions"].shape[1:] == (4, 2)
-        assert np.hypot(*np.diff(z["positions"], axis=0).T).max() <= 0.5 + 1e-9
+    positions = np.load(out / "trajectory" / "positions.npy")
+    assert positions.shape[1:] == (4, 2)
+    assert np.hypot(*np.diff(positions, axis=0).T).max() <= 0.5 + 1e-9
     assert shown_colours(out / "snapshot_t2s.png") >= 4 and shown_colours(out / "snapshot_t4s.png") >= 4
     assert (below_title(picture(out / "snapshot_t2s.png")) != below_title(picture(out / "snapshot_t4s.png"))).any()
     assert not (out / "animation.gif").exists()
@@ -323,8 +323,7 @@ def test_run_takes_starts_from_a_file_inflate_and_sensing(u_map, tmp_path, capsy
     assert s["robots"]["start"] == [[1.0, 1.0], [2.0, 1.0], [8.5, 1.0]] and s["robots"]["count"] == 3
     assert s["map"]["inflate"] == 0.2 and s["sensing"]["radius"] == 1.5
     assert "final_covered_fraction" in summary
-    with np.load(out / "run.npz") as z:
-        np.testing.assert_array_equal(z["positions"][0], [[1.0, 1.0], [2.0, 1.0], [8.5, 1.0]])
+    np.testing.assert_array_equal(np.load(out / "trajectory" / "positions.npy")[0], [[1.0, 1.0], [2.0, 1.0], [8.5, 1.0]])
     grid = gridcov.load_map(u_map).inflate(0.2).largest_component()
     assert gridcov.load_map(out / "map.yaml") == grid
 

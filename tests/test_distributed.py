@@ -8,6 +8,7 @@ import pytest
 
 import gridcov
 from gridcov import InputError, distributed, geodesic_voronoi
+from gridcov.errors import GridcovWarning
 from gridcov.distributed import agent as agent_module
 from gridcov.distributed import messages as msg
 
@@ -135,7 +136,8 @@ def test_short_range_robots_claim_the_same_cells_but_leave_none():
     since a robot's cell among the sites it knows contains its cell among all sites."""
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 10, "random", seed=4)
-    run = distributed.run(grid, start, comm_range=4.0, iterations=20, max_speed=0.5, timeout=0)
+    with pytest.warns(GridcovWarning, match="2 of the 10 robots hear no other robot at the start"):
+        run = distributed.run(grid, start, comm_range=4.0, iterations=20, max_speed=0.5, timeout=0)
     assert run.overlap_fraction.max() > 0.01
     assert (run.gap_fraction == 0).all()
 
@@ -144,7 +146,8 @@ def test_short_range_costs_more():
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 10, "random", seed=4)
     full = distributed.run(grid, start, iterations=60, max_speed=0.5)
-    short = distributed.run(grid, start, comm_range=3.0, iterations=60, max_speed=0.5)
+    with pytest.warns(GridcovWarning, match="hear no other robot at the start"):
+        short = distributed.run(grid, start, comm_range=3.0, iterations=60, max_speed=0.5)
     assert short.costs[-1] > 1.05 * full.costs[-1]      # measured: 1.67x at 4 m, 5x at 2 m
 
 
@@ -200,7 +203,8 @@ def test_line_of_sight_blocks_through_walls():
     start = [[3.0, 2.0], [7.0, 2.0]]
     assert not gridcov.distributed.Medium(grid, 2, link="line_of_sight").hears(
         0, np.array(start), np.ones(2, bool)).size
-    run = distributed.run(grid, start, iterations=1, link="line_of_sight")
+    with pytest.warns(GridcovWarning, match=r"\(line_of_sight\), 2 of the 2 robots hear no other robot"):
+        run = distributed.run(grid, start, iterations=1, link="line_of_sight")
     assert run.messages["received_messages"].sum() == 0
     assert (run.overlap_fraction > 0.9).all()       # each claims the whole U, not hearing the other
     open_air = distributed.run(grid, start, iterations=1)

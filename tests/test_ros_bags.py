@@ -202,11 +202,13 @@ def test_run_writes_waypoints(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", "maps/paper_square.yaml", "--robots", "3", "--start", "corner", "--iterations", "5",
                  "--no-animation", "--waypoints", "--waypoint-spacing", "1.5", "--out", str(out), "-q"]) == 0
-    run = np.load(out / "run.npz")
+    goals = np.load(out / "trajectory" / "goals.npy")
+    assert {f"waypoints/robot_{i}.yaml" for i in range(3)} <= set(json.loads((out / "summary.json").read_text())
+                                                                    ["manifest"])
     for i in range(3):
         poses = yaml.safe_load((out / "waypoints" / f"robot_{i}.yaml").read_text())["poses"]
         last = poses[-1]["pose"]["position"]
-        assert (last["x"], last["y"]) == tuple(run["goals"][-1, i])
+        assert (last["x"], last["y"]) == tuple(goals[-1, i])
         assert len(poses) >= 2
     assert main(["run", "maps/paper_square.yaml", "--waypoint-spacing", "1", "--out", str(tmp_path / "x")]) == 2
     assert "--waypoint-spacing goes with --waypoints" in capsys.readouterr().err

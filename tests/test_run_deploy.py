@@ -34,8 +34,7 @@ def test_deploy_run_drives_to_the_planned_goals(deployed):
     found, assignment = plan_deployment(grid, np.array(summary["start"]), starts=4, budget_steps=4000)
     assert plan["cost"] == pytest.approx(found.cost, rel=1e-12)
     assert plan["cost"] < plan["start_cost"]
-    with np.load(out / "run.npz") as z:
-        positions = z["positions"]
+    positions = np.load(out / "trajectory" / "positions.npy")
     goals = np.array(plan["positions"])[plan["goal_of_robot"]]
     np.testing.assert_allclose(positions[-1], goals)                 # every robot ended at its goal
     assert summary["final_cost"] == pytest.approx(plan["cost"], rel=1e-12)
@@ -61,8 +60,7 @@ def test_deploy_run_resumes_exactly(deployed, tmp_path):
     with pytest.raises(RunInterrupted):
         run_scenario(scenario, tmp_path / "r", progress=hook)
     resumed = resume_run(tmp_path / "r")
-    with np.load(out / "run.npz") as z:
-        np.testing.assert_array_equal(resumed.coverage.positions, z["positions"])
+    np.testing.assert_array_equal(resumed.coverage.positions, np.load(out / "trajectory" / "positions.npy"))
 
 
 def test_drive_is_a_controller():

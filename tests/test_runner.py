@@ -64,7 +64,8 @@ def test_the_folder_holds_the_run_exactly(finished):
     out, run = result.out_dir, result.coverage
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["format"] == "gridcov-run"
-    assert set(summary["files"]) == {p.name for p in out.iterdir()}
+    assert set(summary["files"]) == {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    assert sorted(summary["files"]) == summary["manifest"]
     assert no_temporary_files(out)
     assert summary["steps"] == run.steps and summary["converged_step"] == run.converged_step
     assert summary["final_cost"] == run.costs[-1] and summary["best_cost"] == run.costs.min()
@@ -82,12 +83,14 @@ def test_the_folder_holds_the_run_exactly(finished):
         costs = np.array([float(r["cost"]) for r in csv.DictReader(f)])
     np.testing.assert_array_equal(costs, run.costs)
 
-    with np.load(out / "run.npz") as z:
-        np.testing.assert_array_equal(z["positions"], run.positions)
-        for t in (0, run.steps - 1):
-            for i in range(5):
-                np.testing.assert_array_equal(z["path_points"][z["path_index"][t * 5 + i]:z["path_index"][t * 5 + i + 1]],
-                                              run.paths[t][i])
+    trajectory = out / "trajectory"
+    np.testing.assert_array_equal(np.load(trajectory / "positions.npy"), run.positions)
+    np.testing.assert_array_equal(np.load(trajectory / "cost.npy"), run.costs[:-1])
+    ends, points = np.load(trajectory / "path_ends.npy").reshape(-1), np.load(trajectory / "path_points.npy")
+    for t in (0, run.steps - 1):
+        for i in range(5):
+            k = t * 5 + i
+            np.testing.assert_array_equal(points[(ends[k - 1] if k else 0):ends[k]], run.paths[t][i])
 
     grid = gridcov.load_map(scenario.map.path).largest_component()
     assert gridcov.load_map(out / "map.yaml") == grid
@@ -156,8 +159,8 @@ def test_interrupted_run_keeps_its_steps_and_resumes_exactly(finished, tmp_path,
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "partial" and summary["steps"] == stop_after
     assert "gridcov run --resume" in summary["note"]
-    with np.load(out / "run.npz") as z:
-        np.testing.assert_array_equal(z["positions"], full.coverage.positions[:stop_after + 1])
+    np.testing.assert_array_equal(np.load(out / "trajectory" / "positions.npy"),
+                                  full.coverage.positions[:stop_after + 1])
     assert no_temporary_files(out)
 
     resumed = resume_run(out)
@@ -206,8 +209,7 @@ def test_sigterm_saves_and_exits_143_then_resume_matches(map_path, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "partial" and 200 <= summary["steps"] < 2000
     assert summary["command"][:3] == ["gridcov", "run", str(scenario_file)]
-    with np.load(out / "run.npz") as z:
-        assert len(z["positions"]) == summary["steps"] + 1
+    assert len(np.load(out / "trajectory" / "positions.npy")) == summary["steps"] + 1
 
     scenario = Scenario.from_dict(summary["scenario"]).with_overrides({"motion.iterations": summary["steps"] + 30})
     grid = gridcov.load_map(map_path).largest_component()

@@ -23,7 +23,7 @@ def test_defaults_for_a_bare_map():
     s = Scenario.for_map(ROOT / "maps" / "office.yaml")
     assert (s.robots.count, s.robots.start, s.robots.seed) == (16, "random", 0)
     assert (s.motion.method, s.motion.centroid, s.motion.max_speed, s.motion.dt) == ("dijkstra", "projected", 1.0, 1.0)
-    assert (s.motion.iterations, s.motion.tol, s.motion.patience) == (300, 0.01, 3)
+    assert (s.motion.iterations, s.motion.tol, s.motion.patience) == (300, None, 3)   # tol None: 0.2 of a cell
     assert s.density.kind == "uniform" and s.sensing is None
     assert s.map.largest_component is True and s.map.unknown == "obstacle"
     assert s.output.animation and s.output.mp4 and s.output.snapshots == ()

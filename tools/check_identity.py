@@ -114,8 +114,9 @@ def _scalars(data, prefix="") -> dict:
 
 def run_folder(out: Path, pixels: bool = False) -> dict:
     result = {}
-    with np.load(out / "run.npz") as z:
-        result.update({f"run_{k}": z[k] for k in z.files if k != "step_seconds"})
+    for path in sorted((out / "trajectory").glob("*.npy")):
+        if path.stem != "step_seconds":
+            result[f"run_{path.stem}"] = np.load(path)
     with np.load(out / "labels.npz") as z:
         result.update({f"labels_{k}": z[k] for k in z.files})
     for name in ("positions.csv", "cost.csv"):

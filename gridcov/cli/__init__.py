@@ -2,18 +2,21 @@
 
 One module per subcommand; options shared by several are defined once in
 :mod:`gridcov.cli.options`. Every user error ends in one line on stderr and exit
-status 2, never a traceback. A run interrupted by Ctrl-C or SIGTERM exits 130 or 143
+status 2, never a traceback; an output that cannot be written (disk full, read-only
+folder) ends in one line naming the path and what was kept, and exit status 1. A run interrupted by Ctrl-C or SIGTERM exits 130 or 143
 after saving what it computed.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import sys
 import warnings
 
 import click
 
-from ..errors import GridcovError
+from ..errors import GridcovError, OutputWriteError
 from .compile import compile_
 from .info import info
 from .partition import partition
@@ -74,6 +77,10 @@ def main(argv=None) -> int:
     def one_line_warning(message, category, filename, lineno, file=None, line=None):
         click.echo(f"{prefix}: warning: {command_line_words(str(message))}", err=True)
 
+    for stream in (sys.stdout, sys.stderr):
+        # a file name that is not UTF-8 (a surrogate escape) is printed escaped, never a crash
+        with contextlib.suppress(AttributeError, ValueError, io.UnsupportedOperation):
+            stream.reconfigure(errors="backslashreplace")
     with warnings.catch_warnings():
         warnings.simplefilter("default")
         warnings.showwarning = one_line_warning
@@ -92,6 +99,9 @@ def main(argv=None) -> int:
         except click.ClickException as exc:
             click.echo(f"{prefix}: error: {command_line_words(exc.format_message())}", err=True)
             return 2
+        except OutputWriteError as exc:       # not the input's fault: the disk's or the folder's
+            click.echo(f"{prefix}: error: {command_line_words(str(exc))}", err=True)
+            return 1
         except GridcovError as exc:
             click.echo(f"{prefix}: error: {command_line_words(str(exc))}", err=True)
             return 2

@@ -8,7 +8,7 @@ import click
 
 from ..choices import CENTROID_LAWS, COVERAGE_OBJECTIVES, METHODS, START_MODES
 from ..errors import MapFileError
-from ..runner import RunInterrupted, output_dir, read_summary, resume_run, run_scenario
+from ..runner import RunInterrupted, open_folder, output_dir, read_summary, resume_run, run_scenario
 from ..runner.folder import map_name
 from ..scenario import OUTPUT_SECTION, UNLIMITED, Scenario, load_scenario
 from ..choices import stop_words
@@ -80,7 +80,7 @@ def _starts(ctx, param, value):
 @click.option("--iterations", type=int, callback=checked("motion", "iterations"),
               help="Most steps (default 300).")
 @click.option("--tol", type=float, callback=checked("motion", "tol"),
-              help="Settled when no robot moves more than this, metres (default 0.01).")
+              help="Settled when no robot moves more than this, metres (default 0.2 of a cell).")
 @click.option("--radius", type=float, callback=checked("robots", "radius"), metavar="M",
               help="Range-limited cells: each robot covers only what lies within M metres of it "
                    "(default: no limit).")
@@ -124,7 +124,7 @@ def run(ctx, source, out, overwrite, resume, quiet, density, density_resize, sta
 
     Defaults for a bare map: 16 robots from a random start (seed 0), uniform density,
     Dijkstra cells, projected centroids, 1 m/s, 1 s steps, at most 300 steps, settled
-    when no robot moves 1 cm for 3 steps, only the largest free component.
+    when no robot moves 0.2 of a cell for 3 steps, only the largest free component.
 
     \b
     Examples:
@@ -194,8 +194,11 @@ def run(ctx, source, out, overwrite, resume, quiet, density, density_resize, sta
 
         trajectory = result.coverage
         final_goals = trajectory.goals[-1] if len(trajectory.goals) else trajectory.positions[-1]
-        written = write_waypoints(Path(result.out_dir) / "waypoints", final_goals, positions=trajectory.positions,
-                                  spacing=waypoint_spacing, overwrite=overwrite or resume)
+        with open_folder(result.out_dir) as folder:       # the run's own files: in its manifest, under its lock
+            folder.expect(*(f"waypoints/robot_{i}.yaml" for i in range(len(final_goals))))
+            written = write_waypoints(Path(result.out_dir) / "waypoints", final_goals,
+                                      positions=trajectory.positions, spacing=waypoint_spacing,
+                                      overwrite=overwrite or resume)
         if not quiet:
             click.echo(f"{Path(result.out_dir) / 'waypoints'}: {len(written)} Nav2 FollowWaypoints goal files")
     if not quiet:

@@ -43,13 +43,15 @@ class _Progress:
 @click.option("--scheduler", metavar="ADDRESS",
               help="Send the tasks to the Dask scheduler at ADDRESS (e.g. tcp://head-node:8786) instead of "
                    "starting a local cluster.")
+@click.option("--connect-timeout", type=click.FloatRange(min=0, min_open=True), default=20.0, show_default=True,
+              metavar="SECONDS", help="How long the scheduler has to answer before the sweep gives up.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes of the local cluster (default: one per core).")
 @click.option("--retry-failed", is_flag=True, help="Run the tasks that failed before again.")
 @click.option("--dry-run", is_flag=True, help="Check the file and say what would run; start nothing.")
 @quiet_option
 @click.pass_context
-def sweep(ctx, sweep_file, out, scheduler, workers, retry_failed, dry_run, quiet):
+def sweep(ctx, sweep_file, out, scheduler, connect_timeout, workers, retry_failed, dry_run, quiet):
     """Run every combination of the axes in SWEEP.toml (maps x densities x robots x starts x
     methods x seeds ...) as an independent task on Dask, and collect one row per task in
     results.csv (and results.parquet), with summary.md and plots, in the sweep folder.
@@ -80,7 +82,8 @@ def sweep(ctx, sweep_file, out, scheduler, workers, retry_failed, dry_run, quiet
     progress = None if quiet else _Progress()
     result = run_with_progress(ctx, "gridcov sweep", progress, SweepInterrupted,
                                lambda: run_sweep(grid, out, scheduler=scheduler, workers=workers,
-                                                 retry_failed=retry_failed, progress=progress, catch_sigterm=True))
+                                                 retry_failed=retry_failed, progress=progress, catch_sigterm=True,
+                                                 connect_timeout=connect_timeout))
     failed = sum(1 for r in result.rows if r["status"] == "failed")
     if failed:
         click.echo(f"gridcov sweep: warning: {failed} task{'s' if failed != 1 else ''} failed; their error is in "

@@ -12,7 +12,8 @@ from .agent import AgentSettings, RobotAgent
 from .knowledge import KnownDensity, SensedDensity, Sensor
 from .medium import LINKS, Delivery, Medium
 from .messages import Message, Region
+from .processes import RobotLost
 from .runner import KNOWLEDGE, DistributedRun, run, verify_provenance
 
-__all__ = ["run", "DistributedRun", "verify_provenance", "RobotAgent", "AgentSettings", "Medium",
+__all__ = ["run", "DistributedRun", "RobotLost", "verify_provenance", "RobotAgent", "AgentSettings", "Medium",
            "Delivery", "Message", "Region", "KnownDensity", "SensedDensity", "Sensor", "LINKS", "KNOWLEDGE"]

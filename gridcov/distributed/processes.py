@@ -6,21 +6,61 @@ answers on a shared reply queue; what crosses is the phase number, the delivered
 bytes and, back, the bytes it sends and its telemetry. The medium stays in the parent
 (it is the radio: it alone knows where everyone is), so loss and delay are drawn in the
 same order as in process and the results are the same to the bit.
+
+Every wait is bounded: the team's start by ``start_timeout``, each phase by
+``phase_timeout`` seconds. A robot whose process dies is noticed at once, one that does
+not answer in time (stopped, hung) at the deadline; either is killed and reported by id
+(:class:`RobotLost`, which carries the replies of the others). A robot process watches
+its parent and exits when the parent is gone (killed with -9 included), so no robot, and
+no resource tracker they keep alive, outlives the run.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
+import signal
+import threading
+import time
 
-from ..errors import GridcovError
+from ..errors import GridcovError, WaitTimeoutError
 from .team import build_agent
 
-#: Seconds to wait for a robot's reply before declaring it dead.
-REPLY_TIMEOUT_S = 300.0
+#: Seconds a phase may take before a robot that has not answered is declared lost.
+PHASE_TIMEOUT_S = 60.0
+#: Seconds the robots may take to start (a fresh interpreter, numba's cache loaded).
+START_TIMEOUT_S = 300.0
+#: Seconds between a robot's looks at its parent.
+WATCH_S = 0.5
 
 
-def _robot_main(robot_id: int, spec: dict, commands, replies) -> None:
+class RobotLost(GridcovError, RuntimeError):
+    """Robot processes died or did not answer in time.
+
+    ``robots``: their ids; ``reasons``: id -> what happened ("robot 2 (process 123) was
+    killed by SIGKILL"); ``replies``: the answers of the robots that did answer; ``run``:
+    set by :func:`gridcov.distributed.run`, the finished steps."""
+
+    def __init__(self, message: str, *, robots: set, reasons: dict, replies: dict | None = None):
+        super().__init__(message)
+        self.robots = robots
+        self.reasons = reasons
+        self.replies = replies or {}
+        self.run = None
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit this robot process as soon as its parent is gone (it is then a child of
+    init or of a subreaper, and its parent id changes)."""
+    while True:
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)    # at once: nothing of the run is left to save
+        time.sleep(WATCH_S)
+
+
+def _robot_main(robot_id: int, spec: dict, commands, replies, parent: int) -> None:
+    threading.Thread(target=_watch_parent, args=(parent,), name="gridcov-parent-watch", daemon=True).start()
     try:
         agent = build_agent(spec)
         replies.put((robot_id, "ready", None))
@@ -40,8 +80,10 @@ def _robot_main(robot_id: int, spec: dict, commands, replies) -> None:
 class ProcessTeam:
     """One process per robot, spoken to through queues."""
 
-    def __init__(self, specs: list[dict]):
+    def __init__(self, specs: list[dict], *, phase_timeout: float = PHASE_TIMEOUT_S,
+                 start_timeout: float = START_TIMEOUT_S):
         ctx = mp.get_context("spawn")
+        self.phase_timeout = float(phase_timeout)
         self._replies = ctx.Queue()
         self._commands = {}
         self._procs = {}
@@ -49,50 +91,78 @@ class ProcessTeam:
             for spec in specs:
                 i = spec["robot_id"]
                 self._commands[i] = ctx.Queue()
-                proc = ctx.Process(target=_robot_main, args=(i, spec, self._commands[i], self._replies),
+                proc = ctx.Process(target=_robot_main, args=(i, spec, self._commands[i], self._replies, os.getpid()),
                                    name=f"gridcov-robot-{i}", daemon=True)
                 proc.start()
                 self._procs[i] = proc
-            self._collect(set(self._procs), "ready")
+            self._collect(set(self._procs), "ready", "start", float(start_timeout))
         except BaseException:
             self.close()
             raise
 
-    def _collect(self, robots: set, kind: str) -> dict:
-        out = {}
-        waited = 0.0
-        while len(out) < len(robots):
+    @property
+    def pids(self) -> list[int]:
+        """Process ids of the robots still in the team, in robot order."""
+        return [self._procs[i].pid for i in sorted(self._procs)]
+
+    def _collect(self, robots: set, kind: str, what: str, timeout: float) -> dict:
+        """The replies of ``robots``, waiting at most ``timeout`` seconds; robots that die
+        or do not answer are killed, dropped from the team and raised as RobotLost."""
+        out, lost = {}, {}
+        deadline = time.monotonic() + timeout
+        while len(out) + len(lost) < len(robots):
             try:
-                robot, got, value = self._replies.get(timeout=0.5)
+                robot, got, value = self._replies.get(timeout=min(0.2, max(0.0, deadline - time.monotonic())))
             except queue.Empty:
-                waited += 0.5
-                missing = sorted(robots - set(out))
-                dead = [i for i in missing if not self._procs[i].is_alive()]
-                if dead:
-                    raise GridcovError(f"processes: robot process(es) {dead} exited without answering "
-                                       f"(exit codes {[self._procs[i].exitcode for i in dead]}); a script that "
-                                       f"starts processes must guard its main code with "
-                                       f"if __name__ == '__main__'") from None
-                if waited >= REPLY_TIMEOUT_S:
-                    raise GridcovError(f"processes: robots {missing} did not answer within "
-                                       f"{REPLY_TIMEOUT_S:g} s") from None
+                for i in sorted(robots - set(out) - set(lost)):
+                    proc = self._procs[i]
+                    if proc.exitcode is not None:
+                        lost[i] = f"{self._who(i)} {_ended(proc.exitcode)}", f"in {what}"
+                if time.monotonic() >= deadline:
+                    for i in sorted(robots - set(out) - set(lost)):
+                        lost[i] = (f"{self._who(i)} {_state(self._procs[i].pid)}",
+                                   f": it did not answer {what} within {timeout:g} s")
                 continue
+            if robot not in robots or robot in lost:
+                continue             # a late word from a robot already given up
             if got == "error":
                 raise GridcovError(f"processes: robot {robot} failed: {value}")
             if got != kind:
                 raise GridcovError(f"processes: robot {robot} answered {got!r} where {kind!r} was due")
             out[robot] = value
+        if lost:
+            for i in lost:
+                self._drop(i)
+            if kind == "ready":
+                hint = ("; a script that starts processes must guard its main code with "
+                        "if __name__ == '__main__'") if any(" exited with code 1" in r for r, _ in lost.values()) else ""
+                raise WaitTimeoutError("processes: " + "; ".join(r + w for r, w in lost.values()) + hint)
+            raise RobotLost("processes: " + "; ".join(r + (" " if w.startswith("in ") else "") + w
+                                                      for r, w in lost.values()),
+                            robots=set(lost), reasons={i: r for i, (r, _) in lost.items()}, replies=out)
         return out
+
+    def _who(self, i: int) -> str:
+        return f"robot {i} (process {self._procs[i].pid})"
+
+    def _drop(self, i: int) -> None:
+        proc = self._procs.pop(i)
+        if proc.is_alive():
+            proc.kill()          # SIGKILL: a stopped process ignores SIGTERM until continued
+        proc.join(timeout=10)
+        q = self._commands.pop(i)
+        q.close()
+        q.cancel_join_thread()
 
     def phase(self, k: int, t: int, inboxes: dict) -> dict:
         for i, inbox in inboxes.items():
             self._commands[i].put(("phase", k, t, inbox))
-        return self._collect(set(inboxes), "phase")
+        return self._collect(set(inboxes), "phase", f"phase {k} of step {t}", self.phase_timeout)
 
     def finish(self) -> dict:
         for q in self._commands.values():
             q.put(("finish",))
-        return self._collect(set(self._commands), "finish")
+        return self._collect(set(self._commands), "finish", "the final report", self.phase_timeout)
 
     def close(self) -> None:
         for q in self._commands.values():
@@ -103,11 +173,30 @@ class ProcessTeam:
         for proc in self._procs.values():
             proc.join(timeout=10)
             if proc.is_alive():
-                proc.terminate()
+                proc.kill()
                 proc.join(timeout=5)
         for q in [*self._commands.values(), self._replies]:
             q.close()
             q.join_thread()
 
 
-__all__ = ["ProcessTeam", "REPLY_TIMEOUT_S"]
+def _ended(code: int) -> str:
+    if code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+def _state(pid: int) -> str:
+    """Why a live robot may not answer: stopped, or busy."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        state = "?"
+    return "is stopped (SIGSTOP?)" if state in ("T", "t") else "is alive but silent"
+
+
+__all__ = ["ProcessTeam", "RobotLost", "PHASE_TIMEOUT_S", "START_TIMEOUT_S"]

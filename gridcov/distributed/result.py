@@ -95,6 +95,7 @@ class DistributedRun(Trajectory):
     stage_steps: tuple = ()
     detection: np.ndarray | None = None
     covered_fraction: np.ndarray | None = None
+    lost: dict = field(default_factory=dict)   # processes: robot -> (step, what happened to its process)
 
     def __repr__(self) -> str:
         per = self.message_summary()

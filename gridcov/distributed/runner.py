@@ -20,7 +20,7 @@ from .._kernels.common import padded_state
 from .._validate import choice, fraction, positive_int, positive_number, radii, radius_setting, readonly
 from ..choices import CENTROID_LAWS
 from ..starts import resolve_start
-from ..stepping import RunRecord, Step, StopRule, iter_steps
+from ..stepping import RunRecord, Step, StopRule, iter_steps, stop_tolerance
 from ..density import as_density
 from ..errors import GridcovWarning, InputError, describe
 from ..grid import GridMap
@@ -34,21 +34,22 @@ from .medium import LINKS, Medium, PhasePlan
 
 # fast marching has no window certificate (its values depend on the whole front's order)
 DISTRIBUTED_METHODS = ("dijkstra", "anyangle")
-from .processes import ProcessTeam
+from .processes import PHASE_TIMEOUT_S, ProcessTeam, RobotLost
 from .result import DistributedRun, verify_provenance
 from .team import InProcessTeam, build_agent
 
 KNOWLEDGE = ("known", "sensed")
+ROBOT_LOSS = ("raise", "fault")
 
 
 def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: str = "projected",
-        max_speed: float | None = None, dt: float = 1.0, tol: float = 0.01, patience: int = 3,
+        max_speed: float | None = None, dt: float = 1.0, tol: float | None = None, patience: int = 3,
         comm_range: float = math.inf, link: str = "euclidean", delay=0, loss: float = 0.0,
         knowledge: str = "known", sensing_radius: float | None = None, prior: float | None = None,
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
         processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
         hops: int | None = 1, objective: str = "locational", sensing=None,
-        method: str = "dijkstra") -> DistributedRun:
+        method: str = "dijkstra", robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -77,6 +78,17 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     processes : bool
         Run every robot in its own operating-system process (multiprocessing, spawn),
         exchanging the same bytes through queues; results equal the in-process run.
+        Robot processes exit when this process dies.
+    robot_timeout : float
+        With ``processes``: seconds a phase may take before a robot that has not
+        answered (stopped, hung) is declared lost (the first step, which compiles each
+        robot's kernels, may take the start's bound, 300 s); a robot whose process dies is
+        lost at once. A lost robot's process is killed.
+    robot_loss : {"raise", "fault"}
+        With ``processes``: ``"raise"`` stops the run at a lost robot with
+        :class:`~gridcov.distributed.processes.RobotLost` naming it (its ``run`` holds
+        the finished steps); ``"fault"`` goes on without it, as with a fault at that step
+        (its last position kept; ``DistributedRun.lost`` says what happened).
     record : bool
         Keep every robot's cell, every delivery and every robot's provenance record (for
         :func:`verify_provenance` and tests; memory grows with the run).
@@ -123,7 +135,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     centroid = choice(centroid, "centroid", CENTROID_LAWS)
     max_speed = None if max_speed is None else positive_number(max_speed, "max_speed")
     dt = positive_number(dt, "dt")
-    tol = positive_number(tol, "tol", allow_zero=True)
+    tol = stop_tolerance(tol, grid.resolution)
     patience = positive_int(patience, "patience")
     if not (isinstance(comm_range, numbers.Real) and comm_range == math.inf):
         comm_range = positive_number(comm_range, "comm_range")
@@ -147,6 +159,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     if timeout < delay_range[1]:
         raise InputError(f"timeout: expected at least the longest delay ({delay_range[1]} steps), got {timeout}")
     min_margin = positive_int(min_margin, "min_margin")
+    robot_timeout = positive_number(robot_timeout, "robot_timeout")
+    robot_loss = choice(robot_loss, "robot_loss", ROBOT_LOSS)
     if hops is not None and not (isinstance(hops, numbers.Integral) and not isinstance(hops, bool) and hops >= 1):
         raise InputError(f"hops: expected an integer >= 1, or None (as far as the network reaches), "
                          f"got {describe(hops)}")
@@ -185,17 +199,19 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
               "radius": None if site_radius is None else float(site_radius[i])} for i in range(n)]
     medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
                     keep_log=record)
-    team = ProcessTeam(specs) if processes else InProcessTeam(specs)
+    _warn_alone(medium, pos, comm_range, link, site_radius is not None)
+    team = ProcessTeam(specs, phase_timeout=robot_timeout) if processes else InProcessTeam(specs)
     t_start = time.perf_counter()
     try:
         out = _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge,
                         record, site_radius, PhasePlan(settings.relay_rounds), hops is None, sensing,
-                        objective == "detection", method)
-        provenance = team.finish() if record else None
+                        objective == "detection", method, robot_loss)
+        provenance = team.finish() if record and "error" not in out else None
     finally:
         team.close()
     out["timings"]["total_s"] = time.perf_counter() - t_start
-    return DistributedRun(
+    error = out.pop("error", None)
+    result = DistributedRun(
         grid=grid, dt=dt, provenance=provenance, deliveries=medium.log if record else None,
         messages={k: readonly(v) for k, v in medium.counters.arrays().items()},
         settings={"centroid": centroid, "max_speed": max_speed, "dt": dt, "tol": tol, "patience": patience,
@@ -203,10 +219,15 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                   "knowledge": knowledge, "sensing_radius": sensing_radius, "prior": prior,
                   "faults": dict(faults), "timeout": timeout, "robots": n, "seed": seed,
                   "processes": processes, "min_margin": min_margin, "radius": radius_setting(site_radius),
-                  "hops": hops, "objective": objective, "method": method,
+                  "hops": hops, "objective": objective, "method": method, "robot_timeout": robot_timeout,
+                  "robot_loss": robot_loss,
                   "sensing": None if sensing is None else {"radius": sensing.radius, "falloff": sensing.falloff,
                                                            "scale": sensing.scale}},
         **out)
+    if error is not None:
+        error.run = result          # the finished steps
+        raise error
+    return result
 
 
 class ObservedTeam:
@@ -217,7 +238,8 @@ class ObservedTeam:
 
     def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
                  plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None, ascend: bool = False,
-                 method: str = "dijkstra"):
+                 method: str = "dijkstra", robot_loss: str = "raise", rule: StopRule | None = None,
+                 timeout: int = 0):
         self.grid = grid
         self.method = method
         self.team = team
@@ -233,6 +255,10 @@ class ObservedTeam:
         self.sensing = sensing
         self.stage = "spread" if ascend else None     # objective="detection": spread, then ascend
         self._announce = False
+        self.robot_loss = robot_loss
+        self.rule = rule
+        self.timeout = timeout
+        self.lost: dict = {}        # processes: robot -> (step, what happened to its process)
         self.index = 0
         self.observer_s = 0.0
 
@@ -261,12 +287,32 @@ class ObservedTeam:
         """The true partition of the live robots at their current positions."""
         return self._observe()
 
+    def _phase(self, k: int, t: int, inboxes: dict) -> dict:
+        """The team's replies to a phase; a robot whose process is lost is, with
+        ``robot_loss="fault"``, dead from the next step on (its neighbours learn it as
+        from a fault: by their timeout, so the team may not settle before)."""
+        try:
+            return self.team.phase(k, t, inboxes)
+        except RobotLost as lost:
+            if self.robot_loss != "fault":
+                lost.args = (f"{lost}; the {t} finished steps are in the error's .run (robot_loss=\"fault\" "
+                             f"goes on without it)",)
+                raise
+            for i in lost.robots:
+                self.lost[i] = (t, lost.reasons[i])
+                self.alive[i] = False
+            if self.rule is not None:
+                self.rule.hold = max(self.rule.hold, t + 1 + self.timeout + 1)
+            warnings.warn(f"{lost}; the team goes on without it", GridcovWarning, stacklevel=2)
+            return lost.replies
+
     def step(self) -> Step:
         t, n, grid, medium = self.index, len(self.positions), self.grid, self.medium
         for robot, step in self.faults.items():
             if step == t:
                 self.alive[robot] = False
         alive = self.alive.copy()
+        alive_start = alive.copy()
         live = np.flatnonzero(alive)
         before = self.positions.copy()
         part = self._observe()
@@ -284,7 +330,9 @@ class ObservedTeam:
                 self._announce = False
                 for i in live:
                     due.setdefault(int(i), []).append((-1, msg.stage_message(t, 1)))
-            replies = self.team.phase(k, t, {int(i): due.get(int(i), []) for i in live})
+            replies = self._phase(k, t, {int(i): due.get(int(i), []) for i in live})
+            live = np.array([i for i in live if int(i) in replies], dtype=np.int64)
+            alive[np.setdiff1d(np.flatnonzero(alive), live)] = False
             sent = 0
             for i in live:
                 out, info = replies[int(i)]
@@ -306,7 +354,7 @@ class ObservedTeam:
         t0 = time.perf_counter()
         overlap, gap, mismatch = _claims(grid, part, live, cells)
         self.observer_s += time.perf_counter() - t0
-        extras = {"alive": alive, "window": row["window"], "attempts": row["attempts"], "compute": row["compute"],
+        extras = {"alive": alive_start, "window": row["window"], "attempts": row["attempts"], "compute": row["compute"],
                   "agent": row["agent"], "known": row["known"] / max(1, grid.free_count), "overlap": overlap,
                   "gap": gap, "mismatch": mismatch}
         if self.record_cells:
@@ -317,17 +365,25 @@ class ObservedTeam:
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method="dijkstra"):
+              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method="dijkstra",
+              robot_loss="raise"):
     n = len(pos)
-    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing, ascend,
-                         method)
     # a fault shows only when the neighbours' timeout runs out: no convergence before
     settle_from = max(faults.values()) + timeout + 1 if faults else 0
     rule = StopRule(tol, patience, pos, hold=settle_from, stages=2 if ascend else 1)
+    world = ObservedTeam(grid, team, medium, pos, phi, faults, record, radius, plan, flood, sensing, ascend,
+                         method, robot_loss, rule, timeout)
     steps = RunRecord(pos, tol=tol, patience=patience, keep=("goals",) if sensing is None else ("goals", "sensing"),
                       rule=rule)
-    for _ in iter_steps(world, steps, iterations, sensing=sensing):
-        pass
+    error = None
+    try:
+        for _ in iter_steps(world, steps, iterations, sensing=sensing):
+            pass
+    except RobotLost as lost:            # the finished steps are kept, in the error's run
+        steps.consistent()
+        world.positions = steps.position_at(-1).copy()
+        steps.finish(world.partition)
+        error = lost
 
     def stack(name, dtype=np.float64):
         return readonly(np.array(steps.extra(name), dtype=dtype).reshape(-1, n))
@@ -344,7 +400,26 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
         covered_fraction=None if sensing is None else readonly(steps.covered_fraction),
         cells=tuple(steps.extra("cells")) if record else None,
         timings={"observer_s": world.observer_s,
-                 "robot_step_median_s": float(np.median(compute[live_steps])) if live_steps.any() else 0.0})
+                 "robot_step_median_s": float(np.median(compute[live_steps])) if live_steps.any() else 0.0},
+        lost=dict(world.lost), **({"error": error} if error is not None else {}))
+
+
+def _warn_alone(medium, pos, comm_range, link, limited: bool) -> None:
+    """Warn when the radio leaves robots with nobody to hear at the start: each of them
+    takes the whole map for its cell (only its own ball with range-limited cells), and a
+    team that never meets stacks up."""
+    n = len(pos)
+    if n < 2 or comm_range == math.inf and link == "euclidean":
+        return
+    alive = np.ones(n, dtype=bool)
+    alone = [i for i in range(n) if len(medium.hears(i, pos, alive)) == 0]
+    if alone:
+        listed = ", ".join(map(str, alone[:10])) + (f" and {len(alone) - 10} more" if len(alone) > 10 else "")
+        what = "only its own ball (radius)" if limited else "the whole map alone"
+        warnings.warn(f"comm_range: with {comm_range:g} m ({link}), {len(alone)} of the {n} robots hear no other "
+                      f"robot at the start (robots {listed}); each will cover {what} until it "
+                      f"meets another, and robots that never meet one end stacked on the same goal",
+                      GridcovWarning, stacklevel=3)
 
 
 def _claims(grid, part, live, step_cells):

@@ -10,7 +10,8 @@ scenario::
     result.coverage.costs[-1], result.summary["converged_step"]
 
 The parts: :mod:`~gridcov.runner.inputs` (what a scenario becomes),
-:mod:`~gridcov.runner.folder` (the folder's files, ``summary.json`` and ``run.npz``),
+:mod:`~gridcov.runner.folder` (the folder's files, ``summary.json``),
+:mod:`~gridcov.runner.trajectory` (the steps, in growing files under ``trajectory/``),
 :mod:`~gridcov.runner.execute` (running and resuming, through the one step loop of
 :mod:`gridcov.stepping`) and :mod:`~gridcov.runner.pictures`.
 
@@ -22,11 +23,13 @@ resuming and redrawing need nothing outside it.
 from ..errors import ResumeError
 from ..provenance import versions
 from .execute import CHECKPOINT_S, RunInterrupted, RunResult, resume_run, run_scenario
-from .folder import FILES, SNAPSHOT_GLOB, claim_folder, load_record, output_dir, read_summary, save_record, write_summary
+from .folder import (FILES, SNAPSHOT_GLOB, TRAJECTORY, RunFolder, claim_folder, load_record, open_folder, output_dir,
+                     read_summary)
+from .trajectory import TrajectoryFiles
 from .inputs import Inputs, geodesic_cost, prepare
 from .pictures import Progress, read_run, render_outputs, render_run, snapshot_name
 
 __all__ = ["run_scenario", "resume_run", "render_run", "read_run", "render_outputs", "prepare", "Inputs", "RunResult",
-           "RunInterrupted", "ResumeError", "output_dir", "claim_folder", "read_summary", "write_summary",
-           "save_record", "load_record", "geodesic_cost", "snapshot_name", "FILES", "SNAPSHOT_GLOB", "CHECKPOINT_S",
+           "RunInterrupted", "ResumeError", "output_dir", "claim_folder", "open_folder", "RunFolder", "read_summary",
+           "TRAJECTORY", "TrajectoryFiles", "load_record", "geodesic_cost", "snapshot_name", "FILES", "SNAPSHOT_GLOB", "CHECKPOINT_S",
            "Progress", "versions"]

@@ -18,15 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .._atomic import write_npz, write_text
+from .._atomic import write_lines, write_npz, write_text
 from .._signals import interruption, sigterm_as_interrupt
 from ..coverage import CoverageRun
-from ..errors import ResumeError
+from .._lock import write_error
+from ..errors import FolderBusyError, GridcovError, OutputExistsError, OutputWriteError, ResumeError
 from ..provenance import utc_now, versions
 from ..scenario import Scenario
 from ..stepping import RunRecord, iter_steps
-from .folder import (FILES, claim_folder, inputs_from_folder, load_record, output_dir, read_summary, save_inputs,
-                     save_record, write_summary)
+from .folder import (FILES, TRAJECTORY, RunFolder, checkpoint, claim_folder, inputs_from_folder, load_record,
+                     new_record, open_folder, output_dir, prepare_pictures, save_inputs)
 from .inputs import Inputs, prepare
 from .pictures import Progress, finish, replay, run_pictures
 
@@ -80,7 +81,9 @@ def run_scenario(scenario: Scenario, out_dir=None, *, overwrite: bool = False, p
     (event ``"deploy"``: Lloyd steps used of the budget), after every step (``"step"``)
     and while drawing (``"render"``). Raises :class:`RunInterrupted` after
     saving a partial folder when interrupted (Ctrl-C; SIGTERM with ``catch_sigterm``,
-    which needs the main thread).
+    which needs the main thread), :class:`~gridcov.errors.FolderBusyError` when another
+    process writes into the folder, and :class:`~gridcov.errors.OutputWriteError` (what
+    was kept) when the disk is full or the folder cannot be written.
     """
     t0 = time.perf_counter()
     out = output_dir(scenario, out_dir)
@@ -90,22 +93,33 @@ def run_scenario(scenario: Scenario, out_dir=None, *, overwrite: bool = False, p
         except KeyboardInterrupt as exc:
             raise _interrupted(exc, out, 0, started=False) from None
         prepare_s = time.perf_counter() - t0
-        claim_folder(out, overwrite)
         summary = {
-            "format": "gridcov-run", "status": "partial", "note": "running", "name": scenario.name,
+            "status": "partial", "note": "running", "name": scenario.name,
             "scenario": scenario.to_dict(), "seed": scenario.robots.seed, "versions": versions(),
             "command": command, "inputs": inputs.info, "start": inputs.start,
             "sessions": [{"started": utc_now(), "from_step": 0}],
             "timings": {"prepare_s": prepare_s},
         }
         try:
-            write_summary(out, summary)
-            save_inputs(out, inputs)
+            folder = claim_folder(out, overwrite, summary)
         except KeyboardInterrupt as exc:
-            summary["note"] = "interrupted before the first step; resuming starts it from the beginning"
-            write_summary(out, summary)
-            raise _interrupted(exc, out, 0) from None
-        return _execute(out, inputs, _new_record(inputs), summary, progress, t0)
+            raise _interrupted(exc, out, 0, started=False) from None
+        with folder:
+            try:
+                folder.expect(*input_files(inputs))
+                save_inputs(out, inputs)
+                record = _new_record(folder, inputs)
+            except KeyboardInterrupt as exc:
+                summary["note"] = "interrupted before the first step; resuming starts it from the beginning"
+                with contextlib.suppress(OSError):
+                    folder.save()
+                raise _interrupted(exc, out, 0) from None
+            except OSError as exc:
+                raise _write_failure(exc, folder, 0) from None
+            try:
+                return _execute(folder, inputs, record, progress, t0)
+            finally:
+                record.store.close()
 
 
 def resume_run(out_dir, *, scenario: Scenario | None = None, progress: Progress | None = None,
@@ -117,33 +131,48 @@ def resume_run(out_dir, *, scenario: Scenario | None = None, progress: Progress 
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
-    summary = read_summary(out)
-    if summary.get("status") == "complete":
-        raise ResumeError(f"{out}: the run is complete; nothing to resume (run it again with "
-                          f"overwrite=True)")
-    saved = Scenario.from_dict(summary["scenario"], source=f"{out / 'summary.json'}")
-    made_by = summary.get("versions", {}).get("gridcov")
-    if made_by != __version__:
-        raise ResumeError(f"{out}: made by gridcov {made_by}, this is gridcov {__version__}; a resumed run "
-                          f"would not match an uninterrupted one; start a new run")
-    if scenario is not None:
-        _same_computation(out, saved, scenario)
-        saved = replace(saved, output=scenario.output)
-        summary["scenario"] = saved.to_dict()
-    inputs = inputs_from_folder(out, saved, summary)
-    if inputs is None:
-        inputs = prepare(saved, source=str(out / "summary.json"))
-        summary.update(inputs=inputs.info, start=inputs.start)
-    motion = saved.motion
-    record = load_record(out / "run.npz", motion.tol, motion.patience, inputs.stages) if (out / "run.npz").exists() \
-        else _new_record(inputs)
-    summary.setdefault("sessions", []).append({"started": utc_now(), "from_step": record.steps})
-    if command is not None:
-        summary["command"] = command
-    with sigterm_as_interrupt(catch_sigterm):
-        if not (out / "map.yaml").exists():
-            save_inputs(out, inputs)
-        return _execute(out, inputs, record, summary, progress, t0)
+    with open_folder(out) as folder:
+        summary = folder.summary
+        if summary.get("status") == "complete":
+            raise ResumeError(f"{out}: the run is complete; nothing to resume (run it again with "
+                              f"overwrite=True)")
+        if summary.get("status") != "partial" or "scenario" not in summary:
+            raise ResumeError(f"{out}: holds no run to resume (status {summary.get('status')!r})")
+        saved = Scenario.from_dict(summary["scenario"], source=f"{out / 'summary.json'}")
+        made_by = summary.get("versions", {}).get("gridcov")
+        if made_by != __version__:
+            raise ResumeError(f"{out}: made by gridcov {made_by}, this is gridcov {__version__}; a resumed run "
+                              f"would not match an uninterrupted one; start a new run")
+        if scenario is not None:
+            _same_computation(out, saved, scenario)
+            saved = replace(saved, output=scenario.output)
+            summary["scenario"] = saved.to_dict()
+        inputs = inputs_from_folder(out, saved, summary)
+        if inputs is None:
+            inputs = prepare(saved, source=str(out / "summary.json"))
+            summary.update(inputs=inputs.info, start=inputs.start)
+        motion = saved.motion
+        try:
+            record = load_record(out, summary, inputs.tol, motion.patience, writable=True,
+                                     stages=inputs.stages) \
+                if (out / TRAJECTORY / "positions.npy").exists() else _new_record(folder, inputs)
+        except OSError as exc:
+            raise _write_failure(exc, folder, 0) from None
+        folder.saved_steps = record.steps
+        summary.setdefault("sessions", []).append({"started": utc_now(), "from_step": record.steps})
+        if command is not None:
+            summary["command"] = command
+        with sigterm_as_interrupt(catch_sigterm):
+            if not (out / "map.yaml").exists():
+                try:
+                    folder.expect(*input_files(inputs))
+                    save_inputs(out, inputs)
+                except OSError as exc:
+                    raise _write_failure(exc, folder, record.steps) from None
+            try:
+                return _execute(folder, inputs, record, progress, t0)
+            finally:
+                record.store.close()
 
 
 def _same_computation(out: Path, saved: Scenario, given: Scenario) -> None:
@@ -167,16 +196,15 @@ def _interrupted(exc: BaseException, out: Path, step: int, started: bool = True)
                           out_dir=out, step=step, signal_name=name, exit_code=code)
 
 
-def _new_record(inputs: Inputs) -> RunRecord:
-    motion = inputs.scenario.motion
+def _new_record(folder: RunFolder, inputs: Inputs) -> RunRecord:
     team = inputs.controller(inputs.start)
-    if hasattr(team, "record"):          # its stop rule knows the team's whole state
-        return team.record()
-    return RunRecord(inputs.start, tol=motion.tol, patience=motion.patience)
+    rule = team.record().rule if hasattr(team, "record") else None   # knows the team's whole state
+    return new_record(folder, inputs.start, inputs.tol, inputs.scenario.motion.patience, rule=rule)
 
 
-def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progress: Progress | None,
+def _execute(folder: RunFolder, inputs: Inputs, record: RunRecord, progress: Progress | None,
              t0: float) -> RunResult:
+    out, summary = folder.path, folder.summary
     scenario = inputs.scenario
     motion = scenario.motion
     phase = "stepping"
@@ -187,6 +215,7 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
                                  weights=weights[-1] if weights else None)
         team.index = record.steps
         # drawn on a second thread while the team steps; a resumed run first redraws its steps
+        prepare_pictures(folder, scenario.output)
         pictures = run_pictures(out, inputs, scenario.output)
         replay(pictures, inputs, record, record.steps, progress)
         last_save = time.perf_counter()
@@ -197,7 +226,7 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
                 progress("step", record.steps, motion.iterations,
                          f"H {step.cost:.4g}, max move {step.moved.max(initial=0.0):.3g} m")
             if time.perf_counter() - last_save > CHECKPOINT_S:
-                _checkpoint(out, record, summary, f"running; saved after {record.steps} steps")
+                _checkpoint(folder, record, f"running; saved after {record.steps} steps")
                 last_save = time.perf_counter()
         phase = "writing"
         final = record.final_partition
@@ -208,9 +237,11 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
                                       final_weights=getattr(team, "weights", None),
                                       balancer=getattr(team, "balancer", None))
         tw = time.perf_counter()
-        _checkpoint(out, record, summary, "all steps done; writing outputs")
+        _checkpoint(folder, record, "all steps done; writing outputs")
+        folder.expect(*DATA_FILES)
         _write_data(out, inputs, record, final, goals)
         if run.shares is not None:
+            folder.expect("shares.csv")
             _write_shares(out, run)
         write_s = time.perf_counter() - tw
         phase = "drawing"
@@ -229,7 +260,8 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
         if phase == "stepping":
             record.final = None
         summary["sessions"][-1].update(stopped=utc_now(), to_step=record.steps, seconds=time.perf_counter() - t0)
-        _checkpoint(out, record, summary, f"{note}; `gridcov run --resume --out {out}` continues it")
+        with contextlib.suppress(OSError):
+            _checkpoint(folder, record, f"{note}; `gridcov run --resume --out {out}` continues it")
         raise _interrupted(exc, out, record.steps) from None
     except BaseException as exc:
         if pictures is not None:
@@ -238,8 +270,11 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
         if phase == "stepping":
             record.final = None
         summary["sessions"][-1].update(stopped=utc_now(), to_step=record.steps, seconds=time.perf_counter() - t0)
+        failed = f"failed after {record.steps} steps: {type(exc).__name__}: {' '.join(str(exc).split())}"
         with contextlib.suppress(Exception):
-            _checkpoint(out, record, summary, f"failed after {record.steps} steps: {type(exc).__name__}: {exc}")
+            _checkpoint(folder, record, failed)
+        if isinstance(exc, OSError) and not isinstance(exc, (OutputExistsError, FolderBusyError)):
+            raise _write_failure(exc, folder, record.steps, phase) from None
         raise
     step_times = record.step_seconds
     session = summary["sessions"][-1]
@@ -276,14 +311,40 @@ def _execute(out: Path, inputs: Inputs, record: RunRecord, summary: dict, progre
     })
     summary["files"] = {name: FILES.get(name, "snapshot at that time") for name in sorted(drawn["files"])}
     summary["notes"] = drawn["notes"]
-    write_summary(out, summary)
+    folder.settle_manifest()
+    try:
+        folder.save()
+    except OSError as exc:
+        raise _write_failure(exc, folder, record.steps, "drawing") from None
     return RunResult(out, summary, run)
 
 
-def _checkpoint(out: Path, record: RunRecord, summary: dict, note: str) -> None:
-    save_record(record, out / "run.npz")
-    summary.update(status="partial", note=note, steps=record.steps)
-    write_summary(out, summary)
+_checkpoint = checkpoint
+
+
+def _write_failure(exc: OSError, folder: RunFolder, steps: int, phase: str = "stepping") -> OutputWriteError:
+    """A failed write as one line: the path, the reason, what the folder keeps."""
+    out = folder.path
+    saved = getattr(folder, "saved_steps", 0)
+    if phase == "drawing":
+        kept = f"kept: the whole run of {steps} steps and its data in {out}; "
+    elif saved:
+        kept = f"kept: the first {saved} steps in {out}; "
+    else:
+        kept = f"kept: the run's inputs and summary in {out}; "
+    kept += f"`gridcov run --resume --out {out}` continues it once the folder can be written"
+    if isinstance(exc, GridcovError):
+        return OutputWriteError(f"{exc}; {kept}")
+    return write_error(out, exc, kept)
+
+
+def input_files(inputs: Inputs) -> list[str]:
+    """The files of a run's inputs (:func:`save_inputs` writes them)."""
+    return ["map.yaml", "map.pgm"] + (["density.npz"] if inputs.density is not None else []) + \
+        (["deploy.npz"] if inputs.plan is not None else []) + (["dropped.npz"] if inputs.dropped is not None else [])
+
+
+DATA_FILES = ("positions.csv", "cost.csv", "labels.npz", "labels.png")
 
 
 def _write_shares(out: Path, run: CoverageRun) -> None:
@@ -299,23 +360,32 @@ def _write_data(out: Path, inputs: Inputs, record: RunRecord, final, goals) -> N
     from ..render import label_image, save_png
 
     dt = inputs.scenario.motion.dt
-    rows = ["step,time_s,robot,x_m,y_m"]
-    for t, pos in enumerate(record.positions):
-        time_s = repr(t * dt)
-        rows.extend(f"{t},{time_s},{i},{x!r},{y!r}" for i, (x, y) in enumerate(pos.tolist()))
-    write_text(out / "positions.csv", "\n".join(rows) + "\n", overwrite=True)
-    cost = record.costs.tolist()
-    max_moved = record.moved.max(axis=1, initial=0.0).tolist()
+    positions = record.positions
+
+    def position_rows(block=4096):
+        yield "step,time_s,robot,x_m,y_m\n"
+        for a in range(0, len(positions), block):        # a block at a time: a long run is not a list
+            yield "".join(f"{t},{t * dt!r},{i},{x!r},{y!r}\n" for t, pos in
+                          enumerate(positions[a:a + block].tolist(), start=a) for i, (x, y) in enumerate(pos))
+
+    write_lines(out / "positions.csv", position_rows())
+    cost, steps = record.costs, record.steps
+    max_moved = record.moved.max(axis=1, initial=0.0)
     sensing = inputs.sensing is not None
-    header = "step,time_s,cost,max_moved_m" + (",detection,covered_fraction" if sensing else "")
-    rows = [header]
-    det, cov = record.detection.tolist(), record.covered_fraction.tolist()
-    for t in range(len(cost)):
-        row = f"{t},{t * dt!r},{cost[t]!r}," + (repr(max_moved[t]) if t < record.steps else "")
-        if sensing:
-            row += f",{det[t]!r},{cov[t]!r}"
-        rows.append(row)
-    write_text(out / "cost.csv", "\n".join(rows) + "\n", overwrite=True)
+    det, cov = record.detection, record.covered_fraction
+
+    def cost_rows(block=65536):
+        yield "step,time_s,cost,max_moved_m" + (",detection,covered_fraction" if sensing else "") + "\n"
+        for a in range(0, len(cost), block):
+            rows = []
+            for t, c, m, d, v in zip(range(a, a + block), cost[a:a + block].tolist(),
+                                     max_moved[a:a + block].tolist() + [None] * block,
+                                     det[a:a + block].tolist(), cov[a:a + block].tolist()):
+                rows.append(f"{t},{t * dt!r},{c!r}," + (repr(m) if t < steps else "") +
+                            (f",{d!r},{v!r}" if sensing else "") + "\n")
+            yield "".join(rows)
+
+    write_lines(out / "cost.csv", cost_rows())
     write_npz(out / "labels.npz", {
         "labels": final.labels, "distance": final.distance, "sites": final.sites, "goals": goals,
         "centroids": final.centroids, "area": final.area, "mass": final.mass, "cell_cost": final.cell_cost,

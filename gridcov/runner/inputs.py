@@ -20,6 +20,7 @@ from ..partition import geodesic_voronoi
 from ..provenance import map_files, sha256_file
 from ..scenario import Scenario
 from ..starts import resolve_start
+from ..stepping import stop_tolerance
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,11 @@ class Inputs:
     info: dict
     plan: tuple | None = None       # [deploy]: (goal of each robot (N, 2), the paths there)
     dropped: np.ndarray | None = None   # free cells cut off by largest_component (drawn in their own shade)
+
+    @property
+    def tol(self) -> float:
+        """The stop tolerance in metres: ``[motion] tol``, else 0.2 of a cell."""
+        return stop_tolerance(self.scenario.motion.tol, self.grid.resolution)
 
     @property
     def sensing(self) -> Sensing | None:
@@ -64,7 +70,7 @@ class Inputs:
         kind = "power" if r.cells == "plain" else r.cells
         start_weights = team["weights"] if weights is None else weights
         coverage = Coverage(self.grid, positions, density=self.density, method=m.method, centroid=m.centroid,
-                            max_speed=team["max_speed"], dt=m.dt, tol=m.tol, patience=m.patience,
+                            max_speed=team["max_speed"], dt=m.dt, tol=self.tol, patience=m.patience,
                             sensing=self.sensing, weights=start_weights, kind=kind, capacity=team["capacity"],
                             balance_tol=r.balance_tol, feedforward=m.feedforward, radius=r.radius,
                             objective=m.objective)

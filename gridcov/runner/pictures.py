@@ -23,10 +23,18 @@ from ..partition import geodesic_voronoi
 from ..run_pictures import RunPictures, snapshot_name
 from ..scenario import OutputSpec, Scenario
 from ..stepping import RunRecord
-from .folder import FILES, claim_folder, default_name, inputs_from_folder, load_record, read_summary, write_summary
+from .folder import (FILES, TRAJECTORY, claim_folder, default_name, inputs_from_folder, load_record, open_folder,
+                     prepare_pictures, read_summary, trajectory_files)
 from .inputs import Inputs
 
 Progress = Callable[[str, int, int, str], None]
+
+
+def picture_text(text: str) -> str:
+    """A name as it can be drawn: bytes of a file name that are not UTF-8 as U+FFFD, and
+    ``$`` literal (matplotlib would read math between two)."""
+    text = text.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return text.replace("$", r"\$")
 
 
 def run_pictures(out: Path, inputs: Inputs, output: OutputSpec, *, threaded: bool | None = None) -> RunPictures:
@@ -36,11 +44,11 @@ def run_pictures(out: Path, inputs: Inputs, output: OutputSpec, *, threaded: boo
     if threaded is None:
         threaded = worker_count() > 1
     scenario = inputs.scenario
-    return RunPictures(out, inputs.grid, inputs.start, name=default_name(scenario), dt=scenario.motion.dt,
+    return RunPictures(out, inputs.grid, inputs.start, name=picture_text(default_name(scenario)), dt=scenario.motion.dt,
                        iterations=scenario.motion.iterations, snapshots=output.snapshots,
                        animation=output.animation, mp4=output.mp4, fps=output.fps, max_frames=output.max_frames,
                        dpi=output.dpi, density=inputs.field_at(0.0), dropped=inputs.dropped, numbers=output.numbers,
-                       threaded=threaded)
+                       threaded=threaded, clear_snapshots=False)
 
 
 
@@ -87,8 +95,8 @@ def finish(pictures: RunPictures, out: Path, inputs: Inputs, record: RunRecord, 
                              converged_step=rule.converged_step, cycle=rule.cycle,
                              detection=record.detection if sensing else None,
                              covered=record.covered_fraction if sensing else None)
-    files = {name for name in ("summary.json", "run.npz", "positions.csv", "cost.csv", "labels.npz", "labels.png",
-                               "map.yaml", "map.pgm", "dropped.npz") if (out / name).exists()}
+    files = {name for name in ("summary.json", *trajectory_files(), "positions.csv", "cost.csv", "labels.npz",
+                               "labels.png", "shares.csv", "map.yaml", "map.pgm", "dropped.npz") if (out / name).exists()}
     if inputs.density is not None:
         files.add("density.npz")
     if inputs.plan is not None:
@@ -117,12 +125,14 @@ def read_run(run_dir) -> tuple[Inputs, RunRecord, dict]:
     """A saved run's inputs, trajectory and summary."""
     out = Path(run_dir)
     summary = read_summary(out)
+    if "scenario" not in summary:
+        raise ResumeError(f"{out}: holds pictures of another run, not a run")
     scenario = Scenario.from_dict(summary["scenario"], source=str(out / "summary.json"))
     inputs = inputs_from_folder(out, scenario, summary)
-    if inputs is None or not (out / "run.npz").exists():
+    if inputs is None or not (out / TRAJECTORY / "positions.npy").exists():
         raise ResumeError(f"{out}: the run stopped before its first step; nothing to draw")
     motion = scenario.motion
-    return inputs, load_record(out / "run.npz", motion.tol, motion.patience, inputs.stages), summary
+    return inputs, load_record(out, summary, inputs.tol, motion.patience, stages=inputs.stages), summary
 
 
 def render_run(run_dir, out_dir=None, *, output: OutputSpec | None = None, overwrite: bool = False,
@@ -131,15 +141,19 @@ def render_run(run_dir, out_dir=None, *, output: OutputSpec | None = None, overw
     drawn as far as it got. ``output`` replaces the run's ``[output]`` settings."""
     inputs, record, summary = read_run(run_dir)
     spec = output or inputs.scenario.output
-    target = Path(run_dir) if out_dir is None else Path(out_dir)
-    if out_dir is not None:
-        claim_folder(target, overwrite)
-    drawn = render_outputs(target, inputs, record, spec, progress)
-    if target == Path(run_dir) and summary.get("status") == "complete":
-        summary["files"] = {name: FILES.get(name, "snapshot at that time") for name in drawn["files"]}
-        summary["notes"] = drawn["notes"]
-        summary["scenario"]["output"] = replace(inputs.scenario, output=spec).to_dict()["output"]
-        write_summary(target, summary)
+    own = out_dir is None or Path(out_dir) == Path(run_dir)
+    folder = open_folder(Path(run_dir)) if own else claim_folder(
+        Path(out_dir), overwrite, {"status": "pictures", "note": f"pictures of the run in {run_dir}",
+                                   "source_run": str(run_dir)})
+    with folder:
+        prepare_pictures(folder, spec)
+        drawn = render_outputs(folder.path, inputs, record, spec, progress)
+        if own and folder.summary.get("status") == "complete":
+            folder.summary["files"] = {name: FILES.get(name, "snapshot at that time") for name in drawn["files"]}
+            folder.summary["notes"] = drawn["notes"]
+            folder.summary["scenario"]["output"] = replace(inputs.scenario, output=spec).to_dict()["output"]
+        folder.settle_manifest()
+        folder.save()
     return drawn
 
 

@@ -1,6 +1,7 @@
 """A sweep's folder: ``sweep.json`` (what was swept, every session) and ``parts/``, one
 row per finished task. A folder is taken only when new or empty, or when its sweep.json
-is a gridcov sweep record."""
+is a gridcov sweep record; one session at a time writes into it (an OS file lock,
+:mod:`gridcov._lock`), its temporary files named with the sweep's id."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import re
 from pathlib import Path
 
 from .._atomic import write_json
+from .._lock import LOCK_NAME
 from ..errors import OutputExistsError, SweepError
 from .spec import Sweep
 
@@ -38,7 +40,7 @@ def claim(out: Path) -> dict | None:
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise SweepError(f"{record}: not a gridcov sweep record")
         return data
-    if out.exists() and any(out.iterdir()):
+    if out.exists() and any(e.name != LOCK_NAME for e in out.iterdir()):
         raise OutputExistsError(f"{out}: exists and is not a gridcov sweep folder (no sweep.json); refusing to "
                                 f"write into it; choose another folder")
     return None

@@ -1,8 +1,10 @@
-"""The sweep file: a scenario plus a ``[sweep]`` table of axes, expanded into tasks.
+"""The sweep file: a scenario plus a ``[sweep]`` table of axes, expanded lazily into
+tasks (:class:`~gridcov.sweep.grid.TaskGrid`: a task is built when it is sent).
 
-Every value is checked up front as the scenario file's key would be, and each map is
-read once, so a bad file stops the sweep before anything runs; errors are one line
-naming the file and the key. A task's id is a hash of what decides its result (the
+Every value is checked up front as the scenario file's key would be, each map is read
+once, and the combinations whose keys are checked together are built (see
+:meth:`TaskGrid.check`), so a bad file stops the sweep before anything runs; errors are
+one line naming the file and the key. A grid of more than 10^5 tasks warns. A task's id is a hash of what decides its result (the
 scenario without ``[output]`` or names, map and density images replaced by the SHA-256
 of their files): reordered axes, an extended grid or moved maps keep the ids of the
 tasks already done; a changed map file or setting is a new task.
@@ -10,21 +12,22 @@ tasks already done; a changed map file or setting is a new task.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import hashlib
-import itertools
 import json
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import GridcovError, describe
+from ..errors import GridcovError, GridcovWarning, describe
 from ..maps import load_map
-from ..provenance import map_files, sha256_file
 from ..scenario import PATH_KEYS, SCHEMA, TOP_LEVEL, Scenario, ScenarioError, boolean, check_key, check_value, \
     load_scenario
 from ..scenario import path as path_check
+from .grid import Axis, Task, TaskGrid, as_text, map_key
+
+#: Above this many tasks a sweep file warns (each task is a run and a row file).
+LARGE_GRID = 100_000
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -72,26 +75,11 @@ AXIS_NOUNS = {"map": "maps", "density": "densities", "robots": "robot counts", "
 
 
 @dataclass(frozen=True)
-class Task:
-    """One cell of the grid: its scenario, its id and the input columns of its row."""
-
-    id: str
-    index: int
-    scenario: Scenario
-    inputs: dict
-    work: float        # free cells x iterations: bigger tasks are sent first
-
-    def row(self, result: dict) -> dict:
-        return {**self.inputs, **result, "map_path": str(self.scenario.map.path),
-                "scenario": json.dumps(self.scenario.to_dict(), sort_keys=True)}
-
-
-@dataclass(frozen=True)
 class Sweep:
     """A validated sweep: its tasks in grid order and where its folder goes."""
 
     name: str
-    tasks: tuple
+    tasks: TaskGrid     # a Sequence of Task, each built when asked for
     axes: dict          # result column -> the distinct values it takes, in grid order
     dir: Path | None
     outputs: bool
@@ -145,8 +133,14 @@ class Sweep:
             out = out if out.is_absolute() else (base_dir / out).resolve()
         free_cells: dict = {}       # each map is read once: to check it, and to size its tasks
         axes = _axes(table, scenario, source, base_dir, free_cells)
-        return cls(name=data.get("name", ""), tasks=_expand(scenario, axes, source, free_cells),
-                   axes=_axis_values(axes), dir=out, outputs=outputs, source=source, text=text)
+        tasks = TaskGrid(scenario, axes, source, free_cells)
+        tasks.check()
+        if len(tasks) > LARGE_GRID:
+            warnings.warn(f"{source}: {len(tasks)} tasks (more than {LARGE_GRID}): every one is a run with a row "
+                          f"file of its own; check the grid is what you mean (--dry-run says what would run)",
+                          GridcovWarning, stacklevel=3)
+        return cls(name=data.get("name", ""), tasks=tasks, axes=_axis_values(axes), dir=out, outputs=outputs,
+                   source=source, text=text)
 
 
 def load_sweep(path) -> Sweep:
@@ -210,14 +204,7 @@ def _absolute(section: str, key: str, value, base_dir: Path):
     return value
 
 
-@dataclass(frozen=True)
-class _Axis:
-    column: str
-    key: str                  # scenario key ("robots.count"), or "map" / "density" for whole sections
-    values: tuple             # (label, value) pairs
-
-
-def _axes(table: dict, scenario: dict, source: str, base_dir: Path, free_cells: dict) -> list[_Axis]:
+def _axes(table: dict, scenario: dict, source: str, base_dir: Path, free_cells: dict) -> list[Axis]:
     axes = []
     for name, (key, column) in AXES.items():
         if name == "seeds":
@@ -239,20 +226,20 @@ def _axes(table: dict, scenario: dict, source: str, base_dir: Path, free_cells: 
                 section, k = key.split(".")
                 values = [(item, _checked_value(section, k, item, f"{where}[{i}]")) for i, item in enumerate(raw)]
         _no_repeats(values, where)
-        axes.append(_Axis(column, key, tuple(values)))
+        axes.append(Axis(column, key, tuple(values)))
     if not any(a.column == "map" for a in axes):
         if "path" not in scenario.get("map", {}):
             raise ScenarioError(f"{source}: [sweep] maps: missing; give the maps to cover (or [map] path, "
                                 f"or a base scenario)")
         entry = scenario["map"]
-        axes.insert(0, _Axis("map", "map", (_map_entry(entry, f"{source}: [map]", {}, base_dir, free_cells),)))
+        axes.insert(0, Axis("map", "map", (_map_entry(entry, f"{source}: [map]", {}, base_dir, free_cells),)))
     if not any(a.column == "density" for a in axes):
         density = scenario.get("density", {"kind": "uniform"})
-        axes.insert(1, _Axis("density", "density", ((str(density.get("kind", "uniform")), density),)))
+        axes.insert(1, Axis("density", "density", ((str(density.get("kind", "uniform")), density),)))
     return axes
 
 
-def _vary(raw, source: str) -> list[_Axis]:
+def _vary(raw, source: str) -> list[Axis]:
     if raw is None:
         return []
     where = f"{source}: [sweep.vary]"
@@ -275,7 +262,7 @@ def _vary(raw, source: str) -> list[_Axis]:
             raise ScenarioError(f"{where} {dotted!r}: expected a non-empty list of values, got {describe(values)}")
         checked = [(v, _checked_value(section, key, v, f"{where} {dotted!r}[{i}]")) for i, v in enumerate(values)]
         _no_repeats(checked, f"{where} {dotted!r}")
-        axes.append(_Axis(COLUMN_OF.get(dotted, dotted), dotted, tuple(checked)))
+        axes.append(Axis(COLUMN_OF.get(dotted, dotted), dotted, tuple(checked)))
     return axes
 
 
@@ -295,10 +282,6 @@ def _distinct_names(values, where: str) -> None:
             raise ScenarioError(f"{where}[{i}]: the name {name!r} is taken by {where.rsplit(' ', 1)[-1]}"
                                 f"[{first[name]}]; give the entry a name = \"...\"")
         first[name] = i
-
-
-def _map_key(table: dict) -> str:
-    return json.dumps({k: table.get(k) for k in ("path", "resolution", "unknown", "negate")}, sort_keys=True)
 
 
 def _map_entry(item, where: str, base_map: dict, base_dir: Path, free_cells: dict):
@@ -321,7 +304,7 @@ def _map_entry(item, where: str, base_map: dict, base_dir: Path, free_cells: dic
         raise ScenarioError(f"{where}: path: missing; a map entry needs the map file's path")
     table = {**{k: v for k, v in base_map.items() if k != "path"}, **entry}
     path = Path(table["path"])
-    key = _map_key(table)
+    key = map_key(table)
     if key not in free_cells:
         try:
             overrides = {k: table[k] for k in ("resolution", "unknown", "negate") if table.get(k) is not None}
@@ -346,86 +329,14 @@ def _densities(raw, where: str, base_dir: Path):
     return values
 
 
-def _expand(scenario: dict, axes: list[_Axis], source: str, free_cells: dict) -> tuple:
-    digests: dict = {}
-    tasks, ids = [], {}
-    varying = [a.column for a in axes if len(a.values) > 1]
-    for index, combo in enumerate(itertools.product(*(a.values for a in axes))):
-        data = copy.deepcopy(scenario)
-        labels = {}
-        for axis, (label, value) in zip(axes, combo):
-            labels[axis.column] = label
-            if axis.key in ("map", "density"):
-                data[axis.key] = copy.deepcopy(value)
-            else:
-                section, key = axis.key.split(".")
-                data.setdefault(section, {})[key] = label      # as written: from_dict checks it again
-        # the task's name, for its pictures: what sets it apart
-        data["name"] = ", ".join(f"{c} {as_text(labels[c])}" for c in varying) or \
-            scenario.get("name") or str(labels["map"])
-        task_source = f"{source}: [sweep] task {index} ({data['name']})"
-        built = Scenario.from_dict(data, source=task_source)
-        task_id = _task_id(built, digests)
-        if task_id in ids:
-            raise ScenarioError(f"{task_source}: the same computation as task {ids[task_id]} "
-                                f"(two map files with the same content?)")
-        ids[task_id] = index
-        inputs = _inputs(built, task_id, labels, axes)
-        work = float(free_cells[_map_key(data["map"])]) * max(1, built.motion.iterations)
-        tasks.append(Task(task_id, index, built, inputs, work))
-    return tuple(tasks)
-
-
 def hashable(value):
     """A row's value as a dict key: lists and tables as JSON."""
     return json.dumps(value) if isinstance(value, (list, dict)) else value
 
 
-def as_text(value) -> str:
-    """An axis value as text: strings as they are, the rest as JSON."""
-    return value if isinstance(value, str) else json.dumps(value)
-
-
-def _inputs(s: Scenario, task_id: str, labels: dict, axes: list[_Axis]) -> dict:
-    start = s.robots.start
-    inputs = {"task_id": task_id, "map": labels["map"], "density": labels["density"], "robots": s.robots.count,
-              "start": start if isinstance(start, str) else "listed", "method": s.motion.method,
-              "centroid": s.motion.centroid, "iterations": s.motion.iterations, "seed": s.robots.seed,
-              "max_speed": s.motion.max_speed, "dt": s.motion.dt, "tol": s.motion.tol,
-              "patience": s.motion.patience, "sensing_radius": None if s.sensing is None else s.sensing.radius,
-              "deploy": s.deploy is not None}
-    for axis in axes:
-        if axis.column not in inputs:
-            section, key = axis.key.split(".")
-            value = getattr(getattr(s, section), key)
-            inputs[axis.column] = value if isinstance(value, (int, float, str, bool)) or value is None \
-                else as_text(list(value) if isinstance(value, tuple) else str(value))
-    return inputs
-
-
-def _axis_values(axes: list[_Axis]) -> dict:
+def _axis_values(axes: list[Axis]) -> dict:
     return {a.column: [as_text(label) if not isinstance(label, (int, float)) else label for label, _ in a.values]
             for a in axes}
-
-
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    for f in map_files(Path(path)):
-        digest.update(sha256_file(f).encode())
-    return digest.hexdigest()
-
-
-def _task_id(scenario: Scenario, digests: dict) -> str:
-    """A stable hash of what decides the task's result (see the module docstring)."""
-    data = scenario.computation()
-    for section, key in (("map", "path"), ("density", "image")):
-        if key in data.get(section, {}):
-            path = data[section][key]
-            if path not in digests:
-                digests[path] = _file_digest(Path(path))
-            data[section][key] = {"sha256": digests[path]}
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 __all__ = ["Sweep", "Task", "load_sweep", "as_text", "hashable", "AXES", "INPUT_COLUMNS", "RESULT_COLUMNS",

@@ -22,9 +22,11 @@ def write_tables(sweep: Sweep, out_dir) -> tuple[list, list, dict]:
     out = Path(out_dir)
     parts = read_parts(out)
     columns = sweep.columns
-    rows = [{c: parts[t.id].get(c) for c in columns} for t in sweep.tasks if t.id in parts]
+    ids = sweep.tasks.ids() if parts else np.empty(0, dtype="S16")
+    mine = ids[np.isin(ids, np.array(sorted(parts), dtype="S16"))] if parts else ids    # in grid order
+    rows = [{c: parts[i.decode()].get(c) for c in columns} for i in mine]
     files, notes = [], {}
-    stale = len(set(parts) - {t.id for t in sweep.tasks})
+    stale = len(parts) - len(rows)
     if stale:
         notes["parts"] = f"{stale} finished rows in parts/ are of tasks not in this grid; not in the tables"
     write_text(out / "results.csv", _csv(rows, columns), overwrite=True)

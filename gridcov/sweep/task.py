@@ -60,7 +60,7 @@ def _compute(scenario: Scenario) -> dict:
     """Step the scenario's controller under ``gridcov run``'s stopping rule; the numbers only."""
     inputs = prepare(scenario)
     motion = scenario.motion
-    record = RunRecord(inputs.start, tol=motion.tol, patience=motion.patience, keep=(), stages=inputs.stages)
+    record = RunRecord(inputs.start, tol=inputs.tol, patience=motion.patience, keep=(), stages=inputs.stages)
     for _ in iter_steps(inputs.controller(inputs.start), record, motion.iterations, sensing=inputs.sensing):
         pass
     detection, covered = record.final[1:] if inputs.sensing is not None else (None, None)

@@ -306,8 +306,60 @@ def test_progress_line_rewrites_on_a_terminal_and_logs_tenths_otherwise():
     line = ProgressLine("gridcov run", stream=log)
     for k in range(1, 101):
         line("step", k, 100, "H 1")
+    line.finish()
     steps = [int(l.split("step ")[1].split("/")[0]) for l in log.getvalue().splitlines()]
     assert steps == [1] + list(range(10, 101, 10))
+
+
+def test_progress_line_appears_at_least_every_two_seconds():
+    """The issue: a run of 10^6 steps logged no line for 100 000 steps (a tenth)."""
+    import io
+
+    from gridcov.cli.options import ProgressLine
+
+    now = [0.0]
+    log = io.StringIO()
+    line = ProgressLine("gridcov run", stream=log, clock=lambda: now[0], heartbeat=False)   # beats by hand
+    written = []
+    for k in range(1, 41):                         # steps of 0.3 s, far from a tenth of 10^6
+        now[0] += 0.3
+        before = log.getvalue().count("\n")
+        line("step", k, 10**6, "H 1")
+        if log.getvalue().count("\n") > before:
+            written.append(now[0])
+    gaps = np.diff([0.0, *written])
+    assert len(written) >= 5 and gaps.max() <= ProgressLine.EVERY_S + 0.3 + 1e-9
+    # within one long step, the heartbeat says the line again with the time
+    count = log.getvalue().count("\n")
+    now[0] = written[-1] + 1.9
+    line.beat()
+    assert log.getvalue().count("\n") == count           # not yet 2 s since the last line
+    now[0] = written[-1] + 2.0
+    line.beat()
+    assert log.getvalue().count("\n") == count + 1 and log.getvalue().endswith(f"{now[0]:.1f} s\n")
+
+
+def test_progress_heartbeat_thread_runs_until_the_line_finishes():
+    import io
+    import threading
+    import time
+
+    from gridcov.cli.options import ProgressLine
+
+    log = io.StringIO()
+    line = ProgressLine("gridcov run", stream=log)
+    line.EVERY_S = 0.05
+    line("step", 1, 10**6, "H 1")                   # then a long step: only the heartbeat speaks
+    deadline = time.monotonic() + 20
+    while log.getvalue().count("\n") < 4 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert log.getvalue().count("\n") >= 4
+    line.finish()
+    time.sleep(0.2)
+    count = log.getvalue().count("\n")
+    time.sleep(0.3)
+    assert log.getvalue().count("\n") == count          # finished: no more lines
+    assert f"gridcov-progress-{id(line):x}" not in {t.name for t in threading.enumerate()}
 
 
 # -- options users reach for ---------------------------------------------------------------------

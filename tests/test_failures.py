@@ -80,10 +80,11 @@ def fill_disk_at(monkeypatch, name, after=0):
     """Every write of ``name`` (and every write after it) fails as on a full disk: the
     injection is at the atomic writer's writes (whole files and files written in chunks)."""
     real = pathlib.Path.write_bytes
-    state = {"seen": 0, "full": False}
+    state = {"seen": 0, "full": False, "names": []}
 
     def check(path):
         if Path(path).name.startswith(f".{name}."):
+            state["names"].append(Path(path).name)
             state["seen"] += 1
             state["full"] = state["full"] or state["seen"] > after
         if state["full"]:
@@ -100,6 +101,7 @@ def fill_disk_at(monkeypatch, name, after=0):
 
     monkeypatch.setattr(pathlib.Path, "write_bytes", write)
     monkeypatch.setattr(_atomic, "open", open_checked, raising=False)
+    return state
 
 
 @pytest.mark.parametrize("name, kept", [
@@ -149,10 +151,13 @@ def test_a_sweep_on_a_full_disk_keeps_its_rows_in_one_line(tmp_path, monkeypatch
 
     path = tmp_path / "s.toml"
     path.write_text(f'[motion]\niterations = 2\n[sweep]\ndir = "out"\nmaps = ["{u_map}"]\nrobots = [2, 3]\n')
-    fill_disk_at(monkeypatch, "sweep.json", after=1)        # the session starts, then the disk is full
+    state = fill_disk_at(monkeypatch, "sweep.json", after=1)   # the session starts, then the disk is full
     with pytest.raises(OutputWriteError, match=r"cannot write \(No space left on device\); kept: every "
                                                r"finished row"):
         sweeps.run_sweep(sweeps.load_sweep(path), workers=1)
+    monkeypatch.undo()
+    sweep_id = json.loads((tmp_path / "out" / "sweep.json").read_text())["sweep_id"]
+    assert state["names"] and all(f".sweep.json.{sweep_id}." in n for n in state["names"])   # its own names
 
 
 # -- the same, on real file systems -------------------------------------------------------------

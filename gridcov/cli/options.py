@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import click
@@ -67,18 +68,28 @@ quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress out
 
 
 class ProgressLine:
-    """A progress line on stderr: rewritten in place on a terminal, a line per tenth of
-    the work otherwise (logs), and one when a deployment turns to its next start."""
+    """A progress line on stderr: rewritten in place on a terminal, otherwise (logs) a
+    line per tenth of the work and one when a deployment turns to its next start; either
+    way at least every :attr:`EVERY_S` seconds while work goes on, even within one long
+    step (a heartbeat thread says the elapsed time)."""
 
-    def __init__(self, label: str, stream=None):
+    EVERY_S = 2.0
+
+    def __init__(self, label: str, stream=None, *, clock=time.perf_counter, heartbeat: bool = True):
         self.label = label
         self.stream = sys.stderr if stream is None else stream
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.perf_counter()
+        self.clock = clock
+        self.t0 = clock()
         self.event = None
         self.tenth = -1
         self.start = None
         self.open = False
+        self.last = None                  # (what, done, total, detail) of the latest call
+        self.written_at = self.t0
+        self._lock = threading.Lock()
+        self._stop = None
+        self.heartbeat = heartbeat
 
     def __call__(self, event: str, done: int, total: int, detail: str) -> None:
         if event != self.event:
@@ -86,25 +97,57 @@ class ProgressLine:
             self.event = event
             self.tenth = -1
         what = {"step": "step", "render": "drawing", "deploy": "deployment, Lloyd steps"}.get(event, event)
-        text = f"{self.label}: {what} {done}/{total}  {detail}  {time.perf_counter() - self.t0:.1f} s"
-        if self.tty:
-            self.stream.write("\r" + text.ljust(78)[:200])
-            self.stream.flush()
-            self.open = True
-        else:
-            # a line when the work enters another tenth (counters may jump: Lloyd steps of a search)
+        with self._lock:
+            self.last = (what, done, total, detail)
+            now = self.clock()
+            # off a terminal: a line when the work enters another tenth (counters may jump:
+            # Lloyd steps of a search), or when the last line is EVERY_S old
             tenth = 10 * done // max(total, 1)
             start = detail.split(",", 1)[0] if event == "deploy" else None
-            if tenth > self.tenth or done == total or start != self.start:
-                self.tenth, self.start = tenth, start
-                self.stream.write(text + "\n")
-                self.stream.flush()
+            if self.tty or tenth > self.tenth or done == total or start != self.start or \
+                    now - self.written_at >= self.EVERY_S:
+                self.tenth, self.start = max(self.tenth, tenth), start
+                self._write(now)
+        if self._stop is None and self.heartbeat:
+            self._start_heartbeat()
+
+    def _write(self, now: float) -> None:
+        what, done, total, detail = self.last
+        text = f"{self.label}: {what} {done}/{total}  {detail}  {now - self.t0:.1f} s"
+        if self.tty:
+            self.stream.write("\r" + text.ljust(78)[:200])
+            self.open = True
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+        self.written_at = now
+
+    def beat(self) -> None:
+        """Say the line again, with the time, if it is :attr:`EVERY_S` old (the heartbeat)."""
+        with self._lock:
+            now = self.clock()
+            if self.last is not None and now - self.written_at >= self.EVERY_S:
+                self._write(now)
+
+    def _start_heartbeat(self) -> None:
+        stop = self._stop = threading.Event()
+
+        def heartbeat():
+            while not stop.wait(self.EVERY_S / 4):
+                self.beat()
+
+        threading.Thread(target=heartbeat, name=f"gridcov-progress-{id(self):x}", daemon=True).start()
 
     def finish(self) -> None:
-        if self.open:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.open = False
+        if self._stop is not None:
+            self._stop.set()
+            self._stop = None
+        with self._lock:
+            self.last = None
+            if self.open:
+                self.stream.write("\n")
+                self.stream.flush()
+                self.open = False
 
 
 def run_with_progress(ctx, command: str, progress, interrupted, work):

@@ -160,19 +160,20 @@ def test_a_dead_or_stopped_robot_is_reported_by_id_within_the_phase_deadline(how
 
     team = ProcessTeam(team_specs(), phase_timeout=3.0)
     try:
-        team.phase(0, 0, {0: [], 1: [], 2: []})
+        for k in range(4):              # one whole step: each phase's kernels compiled (the start's bound)
+            team.phase(k, 0, {0: [], 1: [], 2: []})
         victim = team.pids[1]
         os.kill(victim, how)
         with pytest.raises(RobotLost) as lost:
-            team.phase(1, 0, {0: [], 1: [], 2: []})
-        assert lost.value.robots == {1}
+            team.phase(0, 1, {0: [], 1: [], 2: []})
+        assert lost.value.robots == {1} and set(lost.value.replies) == {0, 2}
         word = "was killed by SIGKILL" if how == signal.SIGKILL else "is stopped (SIGSTOP?)"
         assert f"robot 1 (process {victim}) {word}" in str(lost.value)
         if how == signal.SIGSTOP:
-            assert "did not answer phase 1 of step 0 within 3 s" in str(lost.value)
+            assert "did not answer phase 0 of step 1 within 3 s" in str(lost.value)
         assert not str(lost.value).count("__main__")
         # the others go on
-        assert set(team.phase(1, 0, {0: [], 2: []})) == {0, 2}
+        assert set(team.phase(1, 1, {0: [], 2: []})) == {0, 2}
     finally:
         team.close()
     assert not alive(victim)                                   # a stopped robot is killed, not left behind
@@ -212,6 +213,32 @@ def test_a_robot_killed_mid_run_is_a_fault_when_faults_are_allowed(monkeypatch):
         distributed.run(grid, start, iterations=20, max_speed=0.5, processes=True)
     assert lost.value.run.steps == 4
     np.testing.assert_array_equal(lost.value.run.positions, run.positions[:5])
+
+
+def test_a_robot_stopped_mid_run_is_named_at_the_phase_deadline_and_the_steps_kept(monkeypatch):
+    """SIGSTOP of a real robot process at step 3: the parent waited up to 300 s in
+    silence; now it names the robot at the phase deadline (robot_timeout), kills it and
+    keeps the finished steps (robot_loss="fault" going on without it is the SIGKILL
+    test's: the same path once the robot is given up)."""
+    from gridcov.distributed import processes
+
+    grid = gridcov.load_map(MAPS / "u_passage.yaml")
+    start = gridcov.start_positions(grid, 4, "random", seed=1)
+    real_phase = processes.ProcessTeam.phase
+    stopped = {}
+
+    def phase(self, k, t, inboxes):
+        if t == 3 and k == 1 and "pid" not in stopped:
+            stopped["pid"] = self.pids[1]
+            os.kill(self.pids[1], signal.SIGSTOP)
+        return real_phase(self, k, t, inboxes)
+
+    monkeypatch.setattr(processes.ProcessTeam, "phase", phase)
+    with pytest.raises(distributed.RobotLost, match=r"robot 1 \(process \d+\) is stopped \(SIGSTOP\?\): it did not "
+                                                    r"answer phase 1 of step 3 within 3 s; the 3 finished steps") as lost:
+        distributed.run(grid, start, iterations=8, max_speed=0.5, processes=True, robot_timeout=3.0)
+    assert lost.value.robots == {1} and lost.value.run.steps == 3
+    assert not alive(stopped["pid"])                           # killed, not left stopped
 
 
 PARENT = """

@@ -7,7 +7,8 @@ bytes and, back, the bytes it sends and its telemetry. The medium stays in the p
 (it is the radio: it alone knows where everyone is), so loss and delay are drawn in the
 same order as in process and the results are the same to the bit.
 
-Every wait is bounded: the team's start by ``start_timeout``, each phase by
+Every wait is bounded: the team's start and the first run of each phase (which compiles
+or loads the robots' kernels) by ``start_timeout``, every later phase by
 ``phase_timeout`` seconds. A robot whose process dies is noticed at once, one that does
 not answer in time (stopped, hung) at the deadline; either is killed and reported by id
 (:class:`RobotLost`, which carries the replies of the others). A robot process watches
@@ -84,6 +85,8 @@ class ProcessTeam:
                  start_timeout: float = START_TIMEOUT_S):
         ctx = mp.get_context("spawn")
         self.phase_timeout = float(phase_timeout)
+        self.start_timeout = float(start_timeout)
+        self._warm = set()       # phases run once: the first run of each compiles (or loads) kernels
         self._replies = ctx.Queue()
         self._commands = {}
         self._procs = {}
@@ -157,7 +160,10 @@ class ProcessTeam:
     def phase(self, k: int, t: int, inboxes: dict) -> dict:
         for i, inbox in inboxes.items():
             self._commands[i].put(("phase", k, t, inbox))
-        return self._collect(set(inboxes), "phase", f"phase {k} of step {t}", self.phase_timeout)
+        timeout = self.phase_timeout if k in self._warm else max(self.phase_timeout, self.start_timeout)
+        out = self._collect(set(inboxes), "phase", f"phase {k} of step {t}", timeout)
+        self._warm.add(k)
+        return out
 
     def finish(self) -> dict:
         for q in self._commands.values():

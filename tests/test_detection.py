@@ -177,7 +177,8 @@ def test_at_the_required_range_each_robot_proposes_and_decides_as_the_centralize
 
 def test_short_range_warns_for_the_ascent():
     grid = synthetic.empty_square(6.0, 0.1)
-    with pytest.warns(gridcov.GridcovWarning, match="the ascent is no longer exact"):
+    with pytest.warns(gridcov.GridcovWarning, match="the ascent is no longer exact"), \
+            pytest.warns(gridcov.GridcovWarning, match="hear no other robot at the start"):   # issue 18's guard
         distributed.run(grid, "random", robots=4, sensing=Sensing(1.0), objective="detection", comm_range=2.0,
                         iterations=2, max_speed=1.0)
 

@@ -167,8 +167,9 @@ def test_relayed_positions_with_loss_and_delay_keep_their_step():
     sender and stamp included (the provenance check), and the run still works."""
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 10, "random", seed=4)
-    run = distributed.run(grid, start, iterations=15, max_speed=0.5, comm_range=4.0, hops=3, loss=0.2,
-                          delay=(0, 2), seed=1, record=True)
+    with pytest.warns(GridcovWarning, match="hear no other robot at the start"):   # issue 18's lonely-radio guard
+        run = distributed.run(grid, start, iterations=15, max_speed=0.5, comm_range=4.0, hops=3, loss=0.2,
+                              delay=(0, 2), seed=1, record=True)
     assert distributed.verify_provenance(run) == []
     relayed = [r for records in run.provenance.values() for r in records if r[2] == "relayed position"]
     assert relayed

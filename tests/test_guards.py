@@ -135,10 +135,11 @@ def test_a_range_that_leaves_robots_alone_warns():
                                             r"other robot at the start \(robots 0, 1, 2, 3\); each will cover "
                                             r"the whole map alone"):
         distributed.run(grid, "random", robots=4, comm_range=0.1, iterations=3, max_speed=1.0)
-    with pytest.warns(GridcovWarning, match=r"hear no other robot at the start .*; each will cover only its own "
-                                            r"ball \(radius\)"), \
-            pytest.warns(GridcovWarning, match="the range at which every robot hears all that compete"):
+    with pytest.warns(GridcovWarning, match=r"the range at which every robot hears all that compete .*; "
+                                            r"comm_range: .* hear no other robot at the start .*; each will cover "
+                                            r"only its own ball \(radius\)") as caught:   # one warning says both
         distributed.run(grid, "random", robots=4, comm_range=0.1, iterations=3, max_speed=1.0, radius=0.5)
+    assert len(caught) == 1
     with warnings.catch_warnings():
         warnings.simplefilter("error", GridcovWarning)
         distributed.run(grid, "random", robots=4, comm_range=100.0, iterations=3, max_speed=1.0)

@@ -168,4 +168,23 @@ class Medium:
         return out
 
 
-__all__ = ["Medium", "Delivery", "Counters", "PhasePlan", "COUNTERS", "LINKS", "PHASES", "HEADER_BYTES"]
+def alone_note(medium, pos, comm_range, link, limited: bool) -> str:
+    """What to say when the radio leaves robots with nobody to hear at the start: each
+    takes the whole map for its cell (only its own ball with range-limited cells, where
+    at the exact range that is right and nothing is said), and a team that never meets
+    stacks up. Empty when every robot hears another."""
+    n = len(pos)
+    if n < 2 or comm_range == math.inf and link == "euclidean":
+        return ""
+    alive = np.ones(n, dtype=bool)
+    alone = [i for i in range(n) if len(medium.hears(i, pos, alive)) == 0]
+    if not alone:
+        return ""
+    listed = ", ".join(map(str, alone[:10])) + (f" and {len(alone) - 10} more" if len(alone) > 10 else "")
+    what = "only its own ball (radius)" if limited else "the whole map alone"
+    return (f"comm_range: with {comm_range:g} m ({link}), {len(alone)} of the {n} robots hear no other robot at "
+            f"the start (robots {listed}); each will cover {what} until it meets another, and robots that "
+            f"never meet one end stacked on the same goal")
+
+
+__all__ = ["alone_note", "Medium", "Delivery", "Counters", "PhasePlan", "COUNTERS", "LINKS", "PHASES", "HEADER_BYTES"]

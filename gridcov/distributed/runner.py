@@ -30,7 +30,7 @@ from ..ranges import exact_range
 from ..sensing import Sensing
 from . import messages as msg
 from .agent import AgentSettings
-from .medium import LINKS, Medium, PhasePlan
+from .medium import LINKS, Medium, PhasePlan, alone_note
 
 # fast marching has no window certificate (its values depend on the whole front's order)
 DISTRIBUTED_METHODS = ("dijkstra", "anyangle")
@@ -173,6 +173,9 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         raise InputError(f'radius: range-limited distributed cells are Dijkstra\'s; with method="anyangle" leave '
                          f'radius out, got {describe(radius)}')
     objective = check_objective(objective, sensing, method, radius)
+    medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
+                    keep_log=record)
+    lonely = alone_note(medium, pos, comm_range, link, site_radius is not None)
     if objective == "detection":
         need = required_range(grid, sensing, None if max_speed is None else max_speed * dt)
         if comm_range < need and hops is not None:
@@ -183,11 +186,11 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         warnings.warn(f"comm_range: {comm_range:g} m is less than {exact_range(grid, site_radius):.4g} m (twice the "
                       f"cell radius, plus a cell diagonal: grid distances run from cell centres), the range at "
                       f"which every robot hears all that compete for its cell: cells are no longer exact and "
-                      f"can overlap (see overlap_fraction)", GridcovWarning, stacklevel=2)
+                      f"can overlap (see overlap_fraction){lonely and '; ' + lonely}", GridcovWarning, stacklevel=2)
     elif site_radius is not None and link == "line_of_sight" and hops is not None:
         warnings.warn("link: a robot out of sight behind a wall can still compete for a cell within 2r along "
                       "free paths, and line-of-sight links do not hear it: cells are not guaranteed exact "
-                      "(see overlap_fraction)", GridcovWarning, stacklevel=2)
+                      f"(see overlap_fraction){lonely and '; ' + lonely}", GridcovWarning, stacklevel=2)
 
     settings = AgentSettings(centroid=centroid, max_speed=max_speed, dt=dt, timeout=timeout, min_margin=min_margin,
                              hops=hops, relay_rounds=n if hops is None else hops, objective=objective,
@@ -197,9 +200,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
               "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
               "state": None if processes else state,
               "radius": None if site_radius is None else float(site_radius[i])} for i in range(n)]
-    medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
-                    keep_log=record)
-    _warn_alone(medium, pos, comm_range, link, site_radius is not None)
+    if lonely and site_radius is None:
+        warnings.warn(lonely, GridcovWarning, stacklevel=2)
     team = ProcessTeam(specs, phase_timeout=robot_timeout) if processes else InProcessTeam(specs)
     t_start = time.perf_counter()
     try:
@@ -402,24 +404,6 @@ def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, t
         timings={"observer_s": world.observer_s,
                  "robot_step_median_s": float(np.median(compute[live_steps])) if live_steps.any() else 0.0},
         lost=dict(world.lost), **({"error": error} if error is not None else {}))
-
-
-def _warn_alone(medium, pos, comm_range, link, limited: bool) -> None:
-    """Warn when the radio leaves robots with nobody to hear at the start: each of them
-    takes the whole map for its cell (only its own ball with range-limited cells), and a
-    team that never meets stacks up."""
-    n = len(pos)
-    if n < 2 or comm_range == math.inf and link == "euclidean":
-        return
-    alive = np.ones(n, dtype=bool)
-    alone = [i for i in range(n) if len(medium.hears(i, pos, alive)) == 0]
-    if alone:
-        listed = ", ".join(map(str, alone[:10])) + (f" and {len(alone) - 10} more" if len(alone) > 10 else "")
-        what = "only its own ball (radius)" if limited else "the whole map alone"
-        warnings.warn(f"comm_range: with {comm_range:g} m ({link}), {len(alone)} of the {n} robots hear no other "
-                      f"robot at the start (robots {listed}); each will cover {what} until it "
-                      f"meets another, and robots that never meet one end stacked on the same goal",
-                      GridcovWarning, stacklevel=3)
 
 
 def _claims(grid, part, live, step_cells):

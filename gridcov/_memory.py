@@ -84,10 +84,11 @@ def memory_budget() -> int | None:
 
 
 def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: bool = False,
-                    weighted: bool = False) -> int:
+                    weighted: bool = False, n_sites: int = 0) -> int:
     """Peak bytes :func:`gridcov.geodesic_voronoi` allocates for these arguments: the
     largest of its three phases (density, snapping, kernels), each on top of what the
-    phases before it keep. ``weighted``: weighted cells (see gridcov.weighted)."""
+    phases before it keep. ``weighted``: weighted cells (see gridcov.weighted), whose
+    ``n_sites`` any-angle sites keep a pivot per cell each."""
     from .density import is_prepared
 
     h, w = grid.shape
@@ -102,6 +103,8 @@ def partition_bytes(grid, method: str, density, first_waypoints: bool, snap: boo
         kernel += _BUCKET_ENTRIES[method](h, w) * (4 if cells < 2 ** 31 else 8)
     if weighted:
         kernel += cells * weighted_bytes_per_cell(method, first_waypoints)
+        if method == "anyangle":
+            kernel += cells * 4 * n_sites
     field = making_field = 0
     if not is_prepared(grid, density):
         field = h * w * DENSITY_BYTES_PER_CELL
@@ -125,12 +128,12 @@ def weighted_bytes_per_cell(method: str, first_waypoints: bool) -> int:
 
 
 def check_partition_memory(grid, method: str, density, first_waypoints: bool, snap: bool = False,
-                           weighted: bool = False) -> None:
+                           weighted: bool = False, n_sites: int = 0) -> None:
     """Raise :class:`MemoryLimitError` when the partition would exceed the budget."""
     budget = memory_budget()
     if budget is None:
         return
-    needed = partition_bytes(grid, method, density, first_waypoints, snap, weighted)
+    needed = partition_bytes(grid, method, density, first_waypoints, snap, weighted, n_sites)
     if needed <= budget:
         return
     h, w = grid.shape

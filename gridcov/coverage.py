@@ -225,7 +225,7 @@ class Coverage:
         else:
             goals = self.goals(part)
             free = None
-            if part.weights is not None:
+            if part.weights is not None and part.pivots is None:    # any-angle sites keep exact paths
                 if self._free_paths is None:
                     self._free_paths = FreePaths(self.grid)
                 free = self._free_paths

@@ -108,8 +108,9 @@ def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m, st
 
     On an any-angle partition the path is the exact one, bending at the obstacle corners
     of the goal cell's path (see :class:`gridcov.anyangle.TautPaths`); otherwise it is
-    the grid path down the distances, pulled taut. Weighted cells need ``free_paths``:
-    their robots' paths may leave their own cells."""
+    the grid path down the distances, pulled taut. Weighted cells need ``free_paths``
+    (their robots' paths may leave their own cells), except on the any-angle engine,
+    whose sites keep their lone floods' exact paths."""
     if part.pivots is not None and budget_m is not None:
         return _walk_exact(part, positions, goals, budget_m, state)
     if free_paths is not None:
@@ -133,7 +134,8 @@ def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budge
         if np.array_equal(goals[i], positions[i]):
             paths.append(readonly(positions[i:i + 1].copy()))
             continue
-        route = part.pivots.path_rc(positions[i], goals[i])
+        taut = part.pivots if part.weights is None else part.pivots.site(i)    # weighted: SitePaths
+        route = taut.path_rc(positions[i], goals[i])
         total = float(np.hypot(*np.diff(route, axis=0).T).sum())
         walked = np.empty((len(route) + 2, 2))
         m, length = motion.advance(state, pw, route, len(route), min(budgets[i] / res, total + 1.0), walked)

@@ -85,7 +85,7 @@ class Partition:
     _labels_flat: np.ndarray = field(repr=False)
     _dist_flat: np.ndarray = field(repr=False)
     _first_waypoint: np.ndarray | None = field(default=None, repr=False)
-    pivots: object | None = field(default=None, repr=False)   # "anyangle": its anyangle.TautPaths
+    pivots: object | None = field(default=None, repr=False)   # "anyangle": TautPaths (weighted: SitePaths)
     weights: np.ndarray | None = None
     kind: str | None = None
     radius: np.ndarray | None = None
@@ -323,7 +323,8 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     order = int_choice(order, "order", (1, 2))
     snap, first_waypoints = flag(snap, "snap"), flag(first_waypoints, "first_waypoints")
     kind = choice(kind, "kind", KINDS)
-    check_partition_memory(grid, method, density, first_waypoints, snap, weighted=weights is not None)
+    check_partition_memory(grid, method, density, first_waypoints, snap, weighted=weights is not None,
+                           n_sites=0 if weights is None else len(np.atleast_2d(np.asarray(sites, dtype=object))))
     phi = as_density(grid, density)
     pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
     w = None if weights is None else check_weights(weights, len(pts), kind)
@@ -333,7 +334,7 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     if w is not None:
         (labels, dist, waypoints), pivots = weighted_cells(
             grid, pts, cells, w, kind, method, first_waypoints, dijkstra_state,
-            lambda points: _lone_field(grid, points, method, order, first_waypoints)), None
+            lambda points: _lone_field(grid, points, method, order, first_waypoints))
         if site_radius is not None:         # V_i^w ∩ B(p_i, r_i): distance is to the owner
             ranges.clip(labels, dist, site_radius)
     elif method == "anyangle":                # with the pivots that give the exact paths
@@ -351,11 +352,11 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
 
 
 def _lone_field(grid: GridMap, points: np.ndarray, method: str, order: int, want_waypoints: bool):
-    """One site's flat (labels, distances, waypoints or None) by fast marching or the
-    any-angle engine, for weighted cells (gridcov.weighted)."""
+    """One site's flat (labels, distances, waypoints or None, taut paths or None) by fast
+    marching or the any-angle engine, for weighted cells (gridcov.weighted)."""
     if method == "anyangle":
-        return anyangle.run(grid, points, want_waypoints)[:3]
-    return _run_fmm(grid, points, order, want_waypoints)
+        return anyangle.run(grid, points, want_waypoints)
+    return _run_fmm(grid, points, order, want_waypoints) + (None,)
 
 
 def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool,

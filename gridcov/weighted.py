@@ -8,7 +8,8 @@ its whole component and the keys are compared cell by cell, because a marched tr
 time is not the length of a path, so the rule's proof does not carry over: its cost is
 one march per site, on both cores. The any-angle engine's distances are exact path
 lengths, so the rule would hold there too, but it has no pruned kernel yet: its sites
-run alone as well.
+run alone as well, and each site keeps its lone flood's taut paths (4 bytes a cell),
+so that its robot walks the exact shortest path to a goal beyond other cells.
 
 The partition's ``distance`` is each cell's distance to the site that owns it, and
 ``labels`` its owner; everything derived (areas, masses, centroids, cost) is taken
@@ -67,12 +68,25 @@ def all_equal(weights: np.ndarray) -> bool:
 
 def weighted_cells(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndarray, kind: str, method: str,
                    want_waypoints: bool, dijkstra_state, lone_field):
-    """Flat padded (labels, distances, waypoints or None) of weighted cells: Dijkstra's
-    pruned fronts from gridcov.partition's ``dijkstra_state``; for the other engines
-    ``lone_field(points)``, one site's (labels, distances, waypoints) by that engine."""
+    """Flat padded (labels, distances, waypoints or None) of weighted cells and the
+    sites' exact paths (a :class:`SitePaths`, or None): Dijkstra's pruned fronts from
+    gridcov.partition's ``dijkstra_state``; for the other engines ``lone_field(points)``,
+    one site's (labels, distances, waypoints, taut paths or None) by that engine."""
     if method == "dijkstra":
-        return weighted_dijkstra(grid, pts, cells, weights, kind, want_waypoints, dijkstra_state)
+        return weighted_dijkstra(grid, pts, cells, weights, kind, want_waypoints, dijkstra_state), None
     return weighted_lone(grid, pts, weights, kind, want_waypoints, lone_field)
+
+
+class SitePaths:
+    """Each site's taut paths from its lone any-angle flood, which covers the whole
+    component: ``site(i).path_rc(start, goal)`` is robot i's exact path to any point it
+    can reach, in or beyond its own weighted cell."""
+
+    def __init__(self, per_site: tuple):
+        self.per_site = per_site
+
+    def site(self, i: int):
+        return self.per_site[i]
 
 
 def weighted_dijkstra(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndarray, kind: str,
@@ -139,7 +153,8 @@ def _reach(largest_key: float, weights: np.ndarray, code: int, scale: float) -> 
 
 def weighted_lone(grid, pts: np.ndarray, weights: np.ndarray, kind: str, want_waypoints: bool, lone_field):
     """Flat padded (labels, distances, waypoints or None) of weighted cells on an engine
-    without a pruning proof: each site run alone (``lone_field(points)``), then the argmin
+    without a pruning proof, and the sites' :class:`SitePaths` (None where the engine
+    gives no taut paths): each site run alone (``lone_field(points)``), then the argmin
     of the keys, ties to the lowest index."""
     n = (grid.shape[0] + 2) * (grid.shape[1] + 2)
     code = _KIND_CODES[kind]
@@ -149,19 +164,22 @@ def weighted_lone(grid, pts: np.ndarray, weights: np.ndarray, kind: str, want_wa
     waypoints = np.zeros((2, n)) if want_waypoints else np.zeros((2, 1))
     none = np.zeros((2, 1))
     batch = max(1, worker_count())
+    paths = []
     for start in range(0, len(pts), batch):
         fields = map_tasks(lambda i: lone_field(pts[i:i + 1]),
                            range(start, min(start + batch, len(pts))))
-        for offset, (_, travel, first) in enumerate(fields):
+        for offset, (_, travel, first, taut) in enumerate(fields):
             i = start + offset
             kernel.keep_best_field(labels, keys, values, travel, np.int32(i), weights[i], code,
                                    want_waypoints, waypoints, none if first is None else first)
-    return labels, values, (waypoints if want_waypoints else None)
+            paths.append(taut)
+    site_paths = None if any(p is None for p in paths) else SitePaths(tuple(paths))
+    return (labels, values, (waypoints if want_waypoints else None)), site_paths
 
 
 def kind_code(kind: str) -> int:
     return _KIND_CODES[kind]
 
 
-__all__ = ["KINDS", "check_weights", "all_equal", "real_numbers", "weighted_cells", "weighted_dijkstra",
+__all__ = ["KINDS", "SitePaths", "check_weights", "all_equal", "real_numbers", "weighted_cells", "weighted_dijkstra",
            "weighted_lone"]

@@ -13,7 +13,7 @@ import gridcov
 from gridcov import GridMap, InputError, geodesic_voronoi
 
 from conftest import MAPS
-from naive import motion_graph
+from naive import anyangle_oracle, motion_graph, polyline_is_free, taut_string_length
 from test_properties import assert_same_partition, worlds
 
 KINDS = ("power", "multiplicative")
@@ -69,7 +69,7 @@ def test_dijkstra_weighted_cells_equal_the_brute_force_argmin(data, kind):
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(st.data(), st.sampled_from(KINDS), st.sampled_from(["dijkstra", "fmm"]), st.booleans())
+@given(st.data(), st.sampled_from(KINDS), st.sampled_from(["dijkstra", "fmm", "anyangle"]), st.booleans())
 def test_equal_weights_give_the_plain_partition_bit_for_bit(data, kind, method, waypoints):
     grid, sites, _ = data.draw(worlds(max_side=14, max_sites=6))
     value = data.draw(st.sampled_from([0.5, 1.0, 3.0]))
@@ -222,3 +222,42 @@ def test_weights_are_not_modified_and_power_weights_may_be_negative():
     part = geodesic_voronoi(grid, sites, weights=weights)
     assert part.weights is not weights and np.array_equal(part.weights, [-3.0, 2.0])
     assert part.area[1] > part.area[0]
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(st.data(), st.sampled_from(KINDS))
+def test_any_angle_weighted_cells_equal_the_exact_oracles_argmin(data, kind):
+    """Per-site exact fields from the visibility-graph oracle (tests/naive.py), then the
+    weighted argmin: the any-angle engine's weighted cells and owners' distances."""
+    grid, sites, _ = data.draw(worlds(max_side=12, max_sites=5))
+    weights = draw_weights(data, len(sites), kind) * grid.resolution ** (2 if kind == "power" else 0)
+    part = geodesic_voronoi(grid, sites, method="anyangle", weights=weights, kind=kind)
+    rc = grid.world_to_grid(sites)
+    fields = np.stack([anyangle_oracle(grid.free, rc[i:i + 1])[0] for i in range(len(sites))]) * grid.resolution
+    labels, ambiguous = oracle(fields, weights, kind)
+    np.testing.assert_array_equal(part.labels[~ambiguous], labels[~ambiguous])
+    own = part.labels >= 0
+    np.testing.assert_array_equal(own, labels >= 0)
+    owner = np.take_along_axis(fields, np.where(own, part.labels, 0)[None], 0)[0]
+    np.testing.assert_allclose(part.distance[own], owner[own], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind, weights", [("power", [0.0, 30.0, 0.0, -20.0]),
+                                           ("multiplicative", [1.0, 2.2, 0.6, 1.0])])
+def test_any_angle_weighted_robots_walk_exact_paths_beyond_their_cells(kind, weights):
+    """Each robot keeps its lone flood's taut paths: a walk to a goal is free, within the
+    budget, and when the goal is reached as long as the oracle's shortest path."""
+    grid = gridcov.synthetic.office(resolution=0.25)
+    team = gridcov.Coverage(grid, gridcov.start_positions(grid, 4, seed=5), method="anyangle",
+                            max_speed=1.5, weights=weights, kind=kind)
+    reached = 0
+    for step in team.iter_steps(6):
+        assert step.partition.pivots is not None
+        for i, path in enumerate(step.paths):
+            length = np.hypot(*np.diff(path, axis=0).T).sum()
+            assert polyline_is_free(grid, path) and length <= 1.5 + 1e-9
+            if np.array_equal(path[-1], step.goals[i]) and len(path) > 1:
+                want = taut_string_length(grid.free, grid.resolution, grid.origin, path[0], path[-1])
+                assert length == pytest.approx(want, rel=1e-9, abs=1e-9)
+                reached += 1
+    assert reached > 0

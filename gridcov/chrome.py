@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .palette import DENSITY_CMAP, DROPPED_RGB, OBSTACLE_RGB, TRAIL_DARK, UNREACHABLE_RGB
+from .palette import DENSITY_CMAP, DROPPED_RGB, OBSTACLE_RGB, ROBOT_MARKERS, TRAIL_DARK, UNREACHABLE_RGB
 
 
 def draw_chrome(r) -> np.ndarray:
@@ -43,17 +43,19 @@ def legend_handles(r) -> list:
 
     k = r.dpi / 72           # pixels per point
     dot = 2 * r.dot_r / k
+    number = " (number)" if r.numbers else ""
+    robots = [Line2D([], [], linestyle="none", marker=ROBOT_MARKERS[j % len(ROBOT_MARKERS)], markersize=dot,
+                     markerfacecolor="black", markeredgecolor="white", markeredgewidth=0.6,
+                     label=(f"robot: {name}" if name else "robot") + number)
+              for j, name in enumerate(r.kind_names or [""])]
     marks = {
-        "robot": Line2D([], [], linestyle="none", marker="o", markersize=dot, markerfacecolor="black",
-                        markeredgecolor="white", markeredgewidth=0.6,
-                        label="robot" + (" (number)" if r.numbers else "")),
         "goal": Line2D([], [], linestyle="none", marker="+", markersize=2 * r.plus_r / k, color="black",
                        markeredgewidth=1.2, label="goal (centroid)"),
         "start": Line2D([], [], linestyle="none", marker="s", markersize=dot * 0.8, markerfacecolor="none",
                         markeredgecolor="black", markeredgewidth=0.7, label="start"),
         "trail": Line2D([], [], color=np.array(TRAIL_DARK) / 255, linewidth=r.line_w / k * 1.2, label="trail"),
     }
-    handles = [marks[m] for m in r.marks] + [
+    handles = [h for m in r.marks for h in (robots if m == "robot" else [marks[m]])] + [
         Patch(facecolor=np.array(UNREACHABLE_RGB) / 255, label="unreachable"),
         Patch(facecolor=np.array(OBSTACLE_RGB) / 255, label="obstacle"),
     ]

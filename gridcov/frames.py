@@ -81,6 +81,10 @@ class FrameRenderer:
         Shared by renderers that draw the same run, so that their colours agree.
     robot_scale : (N,) array, optional
         Each robot's dot size relative to the others' (robots that differ).
+    kinds : (N,) sequence of str, optional
+        Each robot's kind (a team entry's name): robots of unlike kinds get unlike markers
+        (:data:`~gridcov.palette.ROBOT_MARKERS`, in order of first appearance), and the
+        legend names each kind.
     marks : sequence of str
         The marks the legend lists, of :data:`MARKS` (a partition alone has no starts or trails).
     """
@@ -90,7 +94,7 @@ class FrameRenderer:
                  pixels_per_cell: float | None = None, dpi: float = 100, axes: bool = True,
                  legend: bool = True, titles: bool = True, view=None, cell_alpha: float = 0.6,
                  trail_fade_steps: int = 30, density_range=None, colouring: CellColouring | None = None,
-                 robot_scale=None, marks=MARKS):
+                 robot_scale=None, marks=MARKS, kinds=None):
         self.grid = grid
         unknown = set(marks) - set(MARKS)
         if unknown:
@@ -101,6 +105,7 @@ class FrameRenderer:
         if self.robot_scale is not None and (len(self.robot_scale) != self.n or
                                              not (np.isfinite(self.robot_scale) & (self.robot_scale > 0)).all()):
             raise InputError(f"robot_scale: expected {self.n} positive numbers, got {describe(robot_scale)}")
+        self.kind_names, self.kind_of = robot_kinds(kinds, self.n)
         self.dpi = float(dpi)
         self.numbers = self.n <= NUMBERS_UP_TO if numbers is None else bool(numbers)
         self.cell_alpha = float(cell_alpha)
@@ -173,7 +178,8 @@ class FrameRenderer:
         self.view = view
 
     def legend_count(self) -> int:
-        return len(self.marks) + 2 + (self.dropped is not None)
+        kinds = len(self.kind_names) - 1 if self.kind_names and "robot" in self.marks else 0
+        return len(self.marks) + kinds + 2 + (self.dropped is not None)
 
     # static layers: sampling indices, obstacle cover, heat
     def _static(self, density) -> None:
@@ -319,7 +325,7 @@ class FrameRenderer:
         if goals is not None:
             draw_pluses(img, p, goals, self.plus_r, self.line_w)
         if positions is not None:
-            draw_dots(img, p, positions, self.dot_r, self.robot_scale)
+            draw_dots(img, p, positions, self.dot_r, self.robot_scale, self.kind_of)
             if self.numbers:
                 draw_numbers(img, p, positions, self.dot_r + 1, self.number_px)
         sheet[p.top:p.top + p.height, p.left:p.left + p.width] = img
@@ -368,12 +374,6 @@ class FrameRenderer:
             flat[at] = (src + (colour - src) * weight + 0.5).astype(np.uint8)
         return img
 
-
-
-
-
-
-
     def _frame(self, sheet, p: Panel) -> None:
         t, l, b, r = p.top - 1, p.left - 1, p.top + p.height, p.left + p.width
         h, w = sheet.shape[:2]
@@ -406,4 +406,17 @@ class FrameRenderer:
         return np.vstack([self.key_colors(), mixed])
 
 
-__all__ = ["FrameRenderer", "MARKS", "NUMBERS_UP_TO"]
+def robot_kinds(kinds, n: int):
+    """(names of the kinds in order of first appearance, (N,) each robot's kind) or
+    (None, None) when all robots are of one kind."""
+    if kinds is None:
+        return None, None
+    if isinstance(kinds, (str, bytes)) or len(kinds) != n or not all(isinstance(k, str) for k in kinds):
+        raise InputError(f"kinds: expected {n} names (one per robot), got {describe(kinds)}")
+    names = list(dict.fromkeys(kinds))
+    if len(names) < 2:
+        return None, None
+    return names, np.array([names.index(k) for k in kinds], np.int64)
+
+
+__all__ = ["FrameRenderer", "robot_kinds", "MARKS", "NUMBERS_UP_TO"]

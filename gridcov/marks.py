@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .palette import TRAIL_DARK, TRAIL_LIGHT
+from .palette import ROBOT_MARKERS, TRAIL_DARK, TRAIL_LIGHT
 
 
 # -- trails -------------------------------------------------------------------------------------
@@ -206,18 +206,38 @@ def pixel_points(p, xy) -> np.ndarray:
     return np.round((p.to_pixels(xy[ok]) - 0.5) * 16).astype(np.int64)
 
 
-def draw_dots(img, p, positions, radius: float, scale=None) -> None:
-    """Robots as black dots ringed in white, each ``scale`` times ``radius`` pixels."""
+def draw_dots(img, p, positions, radius: float, scale=None, shapes=None) -> None:
+    """Robots as black marks ringed in white, each ``scale`` times ``radius`` pixels:
+    dots, or per robot the marker of :data:`~gridcov.palette.ROBOT_MARKERS` that ``shapes``
+    names (its kind)."""
     import cv2
 
     xy = np.asarray(positions, np.float64).reshape(-1, 2)
-    scale = np.ones(len(xy)) if scale is None else np.asarray(scale, np.float64)[:len(xy)]
-    scale = scale[np.isfinite(xy).all(axis=1)]
-    for c, k in zip(pixel_points(p, xy).tolist(), scale.tolist()):
-        r = int(round(radius * k * 16))
-        ring = max(16, int(round(radius * k * 16 * 0.28)))
-        cv2.circle(img, tuple(c), r + ring, (255, 255, 255), -1, cv2.LINE_AA, 4)
-        cv2.circle(img, tuple(c), r, (0, 0, 0), -1, cv2.LINE_AA, 4)
+    ok = np.isfinite(xy).all(axis=1)
+    scale = (np.ones(len(xy)) if scale is None else np.asarray(scale, np.float64)[:len(xy)])[ok]
+    shapes = (np.zeros(len(xy), np.int64) if shapes is None else np.asarray(shapes)[:len(xy)])[ok]
+    for c, k, shape in zip(pixel_points(p, xy).tolist(), scale.tolist(), shapes.tolist()):
+        r = radius * k * 16
+        ring = max(16.0, r * 0.28)
+        marker = ROBOT_MARKERS[shape % len(ROBOT_MARKERS)]
+        for size, colour in ((r + ring, (255, 255, 255)), (r, (0, 0, 0))):
+            if marker == "o":
+                cv2.circle(img, tuple(c), int(round(size)), colour, -1, cv2.LINE_AA, 4)
+            else:
+                cv2.fillPoly(img, [_marker_outline(marker, c, size)], colour, cv2.LINE_AA, 4)
+
+
+# corners of a marker of unit size (image coordinates, y down) with about a dot's area
+_OUTLINES = {"s": [(-0.9, -0.9), (0.9, -0.9), (0.9, 0.9), (-0.9, 0.9)],
+             "D": [(0.0, -1.25), (1.25, 0.0), (0.0, 1.25), (-1.25, 0.0)],
+             "^": [(0.0, -1.45), (1.26, 0.73), (-1.26, 0.73)],
+             "v": [(0.0, 1.45), (1.26, -0.73), (-1.26, -0.73)],
+             "p": [(1.1 * math.sin(2 * math.pi * k / 5), -1.1 * math.cos(2 * math.pi * k / 5)) for k in range(5)]}
+
+
+def _marker_outline(marker: str, centre, size: float) -> np.ndarray:
+    corners = np.asarray(_OUTLINES[marker]) * size + np.asarray(centre, np.float64)
+    return np.round(corners).astype(np.int32).reshape(-1, 1, 2)
 
 
 def draw_pluses(img, p, goals, radius: float, line_w: int) -> None:

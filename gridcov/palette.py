@@ -20,6 +20,8 @@ CELL_PALETTE = np.array([
     (0x62, 0xbe, 0x7e), (0xe2, 0x9c, 0x5c), (0x67, 0xff, 0xef), (0x89, 0xaa, 0xf9),
     (0xe1, 0x90, 0xd7), (0xd1, 0xf1, 0xc9), (0xb2, 0xac, 0x80), (0xfd, 0xc5, 0xb4)], np.uint8)
 DENSITY_CMAP = "YlOrRd"
+#: Robot markers, one per kind of robot in a team (matplotlib's codes, drawn alike by OpenCV).
+ROBOT_MARKERS = ("o", "s", "^", "D", "v", "p")
 DISTINCT = 25.0                       # CIEDE2000 difference beyond which two cell colours count as unlike
 GOLDEN = 0.6180339887498949
 _SHADES = ((0.42, 0.97), (0.62, 0.86), (0.30, 0.90), (0.55, 0.76))   # (saturation, value)
@@ -134,4 +136,4 @@ def neighbors_of(labels: np.ndarray, n: int) -> np.ndarray:
 
 
 __all__ = ["CellColouring", "neighbors_of", "cell_colors", "CELL_PALETTE", "OBSTACLE_RGB", "UNREACHABLE_RGB",
-           "DROPPED_RGB", "TRAIL_DARK", "TRAIL_LIGHT", "FRAME_RGB", "DENSITY_CMAP", "DISTINCT"]
+           "DROPPED_RGB", "TRAIL_DARK", "TRAIL_LIGHT", "FRAME_RGB", "DENSITY_CMAP", "DISTINCT", "ROBOT_MARKERS"]

@@ -234,6 +234,54 @@ def cost_figure(times, cost, *, converged_time=None, best_time=None, detection=N
     return fig
 
 
+def shares_figure(times, shares, targets, *, names=None, tol: float = 0.01, balanced_step=None,
+                  title: str = "", dpi: int = 150):
+    """Each robot's share of the density's mass against its target: above, the relative
+    error share / target - 1 per robot over the run (a symmetric log axis, linear within
+    the ``tol`` band, shaded); below, the final shares as bars and the targets as black
+    ticks, coloured by kind (``names``, one per robot) when there are several."""
+    from matplotlib.lines import Line2D
+
+    times = np.asarray(times, np.float64)
+    shares = np.asarray(shares, np.float64).reshape(len(times), -1)
+    targets = np.asarray(targets, np.float64)
+    n = shares.shape[1]
+    kinds = list(dict.fromkeys(names)) if names is not None else [""]
+    kind_of = np.array([kinds.index(k) for k in names]) if names is not None else np.zeros(n, np.int64)
+    colours = np.asarray(cell_colors(max(n, 1)), np.float64) / 255 * 0.8   # darkened for lines
+    fig = figure(6.4, 5.4, dpi)
+    err_ax, bar_ax = fig.subplots(2, 1)
+    error = 100 * (shares / targets - 1)
+    for i in range(n):
+        err_ax.plot(times, error[:, i], color=colours[i], linewidth=1.0)
+    err_ax.axhspan(-100 * tol, 100 * tol, color="#2e7d32", alpha=0.15, linewidth=0,
+                   label=f"within {100 * tol:g} % of the target")
+    if balanced_step is not None:
+        err_ax.axvline(times[balanced_step], color="#2e7d32", linestyle="--", linewidth=1.1,
+                       label=f"all within from t = {times[balanced_step]:g} s")
+    err_ax.set_yscale("symlog", linthresh=100 * tol)
+    err_ax.set_xlabel("time (s)")
+    err_ax.set_ylabel("share / target − 1 (%)")
+    err_ax.legend(fontsize=8, loc="upper right")
+    x = np.arange(n)
+    kind_colours = np.array(["#4c78a8", "#f58518", "#54a24b", "#b279a2", "#9d755d", "#e45756"])
+    bar_ax.bar(x, 100 * shares[-1], color=kind_colours[kind_of % len(kind_colours)], width=0.7)
+    bar_ax.plot(x, 100 * targets, linestyle="none", marker="_", markersize=14, markeredgewidth=2, color="black")
+    handles = [Line2D([], [], linestyle="none", marker="_", markersize=10, markeredgewidth=2, color="black",
+                      label="target")]
+    handles += [Line2D([], [], linestyle="none", marker="s", color=kind_colours[k % len(kind_colours)],
+                       label=f"share: {name}" if name else "final share") for k, name in enumerate(kinds)]
+    bar_ax.legend(handles=handles, fontsize=8, loc="upper right")
+    bar_ax.set_xticks(x if n <= 30 else x[::max(1, n // 15)])
+    bar_ax.set_xlabel("robot")
+    bar_ax.set_ylabel("share of the mass (%)")
+    bar_ax.set_ylim(0, 100 * max(shares[-1].max(initial=0), targets.max(initial=0)) * 1.35)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.92, bottom=0.1, hspace=0.38)
+    return fig
+
+
 def _mark_stop(axes, stop: dict, last_step: int) -> None:
     reason = stop.get("reason")
     words = stop_words(reason, last_step, converged_step=stop.get("converged_step"), cycle=stop.get("cycle"),
@@ -248,7 +296,8 @@ def _mark_stop(axes, stop: dict, last_step: int) -> None:
             a.axvline(last_step, color="#888888", linestyle=":", linewidth=1.1, label=label)
 
 
-__all__ = ["cell_colors", "label_image", "free_view", "figure", "save_figure", "save_png", "cost_figure", "stop_words",
+__all__ = ["cell_colors", "label_image", "free_view", "figure", "save_figure", "save_png", "cost_figure", "shares_figure",
+           "stop_words",
            "partition_figure", "run_figure", "partition_png", "AnimationWriter", "GifStream", "FramePipe",
            "FrameRenderer", "CellColouring", "Trails", "neighbors_of", "CELL_PALETTE", "OBSTACLE_RGB",
            "UNREACHABLE_RGB", "DROPPED_RGB"]

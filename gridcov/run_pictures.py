@@ -23,7 +23,7 @@ import numpy as np
 
 from .encode import AnimationWriter, FramePipe
 from .frames import CellColouring, FrameRenderer, Trails
-from .render import cost_figure, save_figure, save_png, stop_words
+from .render import cost_figure, save_figure, save_png, shares_figure, stop_words
 
 SNAPSHOT_GLOB = "snapshot_t*s.png"
 ANIMATION_DPI = 100
@@ -63,9 +63,10 @@ class RunPictures:
         Write ``animation.gif`` and, where OpenCV can encode MPEG-4, ``animation.mp4``.
     fps, max_frames, dpi
         As in a scenario's ``[output]``; ``dpi`` is that of the stills.
-    density, dropped, numbers, robot_scale
-        See :class:`gridcov.frames.FrameRenderer`; a moving density is given again with
-        each :meth:`state`, and the colour bar keeps the first one's range.
+    density, show_density, dropped, numbers, robot_scale, kinds
+        See :class:`gridcov.frames.FrameRenderer`; a moving density (``show_density=True``:
+        drawn even where its first state is uniform) is given again with each :meth:`state`
+        and with :meth:`finish`, and the colour bar keeps the first one's range.
     threaded : bool
         Draw on a worker thread (the default); False draws in the caller's thread.
     clear_snapshots : bool
@@ -79,7 +80,8 @@ class RunPictures:
     def __init__(self, out, grid, start, *, name: str, dt: float = 1.0, iterations: int = 300,
                  snapshots=(), animation: bool = True, mp4: bool = True, fps: float = 10.0,
                  max_frames: int = 301, dpi: int = 150, density=None, dropped=None, numbers=None,
-                 robot_scale=None, threaded: bool = True, clear_snapshots: bool = True):
+                 robot_scale=None, threaded: bool = True, clear_snapshots: bool = True, show_density=None,
+                 kinds=None):
         self.out = Path(out)
         self.grid = grid
         self.start = np.array(start, np.float64)
@@ -91,7 +93,9 @@ class RunPictures:
         self.snapshots = list(dict.fromkeys(float(t) for t in snapshots))
         self.snapshot_steps = {t: int(round(t / self.dt)) for t in self.snapshots}
         self.animation, self.mp4, self.fps, self.dpi = bool(animation), bool(mp4), float(fps), int(dpi)
-        self._options = dict(density=density, dropped=dropped, numbers=numbers, robot_scale=robot_scale)
+        self._options = dict(density=density, dropped=dropped, numbers=numbers, robot_scale=robot_scale,
+                             show_density=show_density, kinds=kinds)
+        self.kinds = None if kinds is None else list(kinds)
         self.colouring = CellColouring()
         self.trails = Trails(self.start)
         self.still = self.sheet_renderer = self.anim = self.writer = None
@@ -113,14 +117,15 @@ class RunPictures:
         """The state after ``t`` steps, for t = 0 .. T - 1 (the last one goes to :meth:`finish`):
         its ``partition`` (a :class:`gridcov.Partition`, or an object with ``labels`` and
         ``neighbors`` arrays that are not changed afterwards), ``positions`` and ``goals``
-        (N, 2), ``cost``; ``density`` when it has changed since the last state (a moving one)."""
+        (N, 2), ``cost``; ``density`` when it has changed since the last state (a moving one:
+        copied only for the states that are drawn)."""
         frame = self.animation and t % self.stride == 0
         snaps = [s for s, k in self.snapshot_steps.items() if k == t]
-        if density is not None:
-            self._put(("density", np.array(density, np.float64)))
         if not (frame or snaps):     # not drawn; the colouring still follows the cells
             self._put(("keep", partition))
             return
+        if density is not None:
+            self._put(("density", np.array(density, np.float64)))
         self._put(("state", t, partition, np.array(positions), np.array(goals), float(cost), frame, snaps))
 
     def moved(self, paths) -> None:
@@ -133,14 +138,22 @@ class RunPictures:
         self._wait_s += time.perf_counter() - t0
 
     def finish(self, final_partition, positions, goals, cost_series, *, reason: str, converged_step=None,
-               cycle=None, detection=None, covered=None) -> dict:
+               cycle=None, detection=None, covered=None, density=None, shares=None, targets=None,
+               balance_tol: float = 0.01, balanced_step=None) -> dict:
         """Draw the final state and the plots; wait for the worker. ``cost_series`` (T + 1,)
-        is H after every step. Returns {"drawn": file names, "notes": {what: why},
+        is H after every step; ``density`` the final state's (a moving one); ``shares``
+        (T + 1, N) and ``targets`` (N,) each robot's share of the mass and its target (a
+        balanced team: drawn in ``shares.png``, with the ``balance_tol`` band and the
+        ``balanced_step``). Returns {"drawn": file names, "notes": {what: why},
         "timings": thread CPU seconds of setup, frames, stills and plots, "wait_s": time the
         caller waited}."""
         t0 = time.perf_counter()
+        if density is not None:
+            self._put(("density", np.array(density, np.float64)))
+        balance = None if shares is None or targets is None else \
+            (np.array(shares, np.float64), np.array(targets, np.float64), float(balance_tol), balanced_step)
         self.pipe.put(("final", len(cost_series) - 1, final_partition, np.array(positions), np.array(goals), np.asarray(cost_series, np.float64), reason,
-                       converged_step, cycle, detection, covered))
+                       converged_step, cycle, detection, covered, balance))
         self.pipe.close()
         self._wait_s += time.perf_counter() - t0
         return {"drawn": list(self.drawn), "notes": dict(self.notes), "timings": dict(self.timings),
@@ -226,7 +239,7 @@ class RunPictures:
             self._snapped.add(time_s)
 
     def _final(self, steps, partition, positions, goals, cost, reason, converged_step, cycle,
-               detection, covered) -> None:
+               detection, covered, balance) -> None:
         labels, neighbors = partition.labels, partition.neighbors
         words = stop_words(reason, steps, converged_step=converged_step, cycle=cycle, limit=self.iterations)
         h = float(cost[-1])
@@ -271,3 +284,10 @@ class RunPictures:
                                     title=f"{self.name}: {self.n} robots, {words}", dpi=self.dpi),
                         self.out / "cost.png")
             self.drawn.append("cost.png")
+            if balance is not None:
+                shares, targets, tol, balanced_step = balance
+                save_figure(shares_figure(np.arange(len(shares)) * self.dt, shares, targets, names=self.kinds,
+                                          tol=tol, balanced_step=balanced_step,
+                                          title=f"{self.name}: mass shares against their targets", dpi=self.dpi),
+                            self.out / "shares.png")
+                self.drawn.append("shares.png")

@@ -29,7 +29,7 @@ from ..stepping import RunRecord, iter_steps
 from .folder import (FILES, TRAJECTORY, RunFolder, checkpoint, claim_folder, inputs_from_folder, load_record,
                      new_record, open_folder, output_dir, prepare_pictures, save_inputs)
 from .inputs import Inputs, prepare
-from .pictures import Progress, finish, replay, run_pictures
+from .pictures import Progress, finish, moving, replay, run_pictures
 
 CHECKPOINT_S = 10.0
 
@@ -220,7 +220,8 @@ def _execute(folder: RunFolder, inputs: Inputs, record: RunRecord, progress: Pro
         replay(pictures, inputs, record, record.steps, progress)
         last_save = time.perf_counter()
         for step in iter_steps(team, record, motion.iterations, sensing=inputs.sensing):
-            pictures.state(record.steps - 1, step.partition, step.positions, step.goals, step.cost)
+            pictures.state(record.steps - 1, step.partition, step.positions, step.goals, step.cost,
+                           density=step.partition.density if moving(inputs) else None)
             pictures.moved(step.paths)
             if progress is not None:
                 progress("step", record.steps, motion.iterations,
@@ -247,7 +248,7 @@ def _execute(folder: RunFolder, inputs: Inputs, record: RunRecord, progress: Pro
         phase = "drawing"
         if progress is not None:
             progress("render", 0, 1, "the last pictures")
-        drawn = finish(pictures, out, inputs, record, final, goals)
+        drawn = finish(pictures, out, inputs, record, final, goals, targets=run.targets)
         if progress is not None:
             progress("render", 1, 1, "the last pictures")
     except KeyboardInterrupt as exc:

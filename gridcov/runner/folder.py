@@ -62,6 +62,7 @@ FILES = {
     "density.npz": "the density, when not uniform (a moving one: at the start)",
     "dropped.npz": "the free cells largest_component dropped (a mask of the map), when any were",
     "shares.csv": "weighted cells: step, time_s, robot, weight, share (of the mass), target per step",
+    "shares.png": "balanced team: each robot's mass share against its target over the run, and at the end",
     "deploy.npz": "with [deploy]: each robot's goal and its path there (points, offsets)",
 }
 

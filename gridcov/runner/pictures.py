@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from .._parallel import worker_count
+from ..balance import balanced_from
 from ..errors import ResumeError
 from ..incremental import IncrementalPartition
 from ..moving import MovingDensity
@@ -48,8 +49,12 @@ def run_pictures(out: Path, inputs: Inputs, output: OutputSpec, *, threaded: boo
                        iterations=scenario.motion.iterations, snapshots=output.snapshots,
                        animation=output.animation, mp4=output.mp4, fps=output.fps, max_frames=output.max_frames,
                        dpi=output.dpi, density=inputs.field_at(0.0), dropped=inputs.dropped, numbers=output.numbers,
-                       threaded=threaded, clear_snapshots=False)
+                       threaded=threaded, clear_snapshots=False, show_density=True if moving(inputs) else None,
+                       kinds=None if inputs.plan is not None else scenario.team_arrays()["names"])
 
+
+def moving(inputs: Inputs) -> bool:
+    return isinstance(inputs.density, MovingDensity)
 
 
 def partitions(inputs: Inputs, record: RunRecord, steps):
@@ -76,25 +81,35 @@ def replay(pictures: RunPictures, inputs: Inputs, record: RunRecord, upto: int,
     """Feed ``pictures`` the first ``upto`` states of ``record`` and the steps after them."""
     goals, paths, costs = record.goals, record.paths, record.costs
     for t, part in enumerate(partitions(inputs, record, range(upto))):
-        pictures.state(t, part, record.position_at(t), goals[t], costs[t])
+        pictures.state(t, part, record.position_at(t), goals[t], costs[t],
+                       density=part.density if moving(inputs) else None)
         pictures.moved(paths[t])
         if progress is not None:
             progress("render", t + 1, upto, "steps redrawn")
 
 
-def finish(pictures: RunPictures, out: Path, inputs: Inputs, record: RunRecord, final, goals) -> dict:
+def finish(pictures: RunPictures, out: Path, inputs: Inputs, record: RunRecord, final, goals,
+           targets=None) -> dict:
     """Draw the final state and the plots, wait for the drawing; returns {"files": all
     of the run's files in ``out``, "drawn": the pictures, "notes": {what: why},
-    "timings": the drawing's CPU seconds, "wait_s": how long the run waited for it}."""
+    "timings": the drawing's CPU seconds, "wait_s": how long the run waited for it}.
+    ``targets``: a balanced team's target shares (its mass shares are drawn against them)."""
     rule = record.rule
     costs = record.costs
     if len(costs) < record.steps + 1:              # a partial run: the cost at its last positions
         costs = np.append(costs, final.cost)
     sensing = inputs.sensing is not None and record.finished
+    balance = {}
+    if targets is not None and record.extra("shares"):
+        shares = np.array(record.extra("shares") + [final.mass / final.mass.sum()])
+        tol = inputs.scenario.robots.balance_tol
+        balance = dict(shares=shares, targets=targets, balance_tol=tol,
+                       balanced_step=balanced_from(shares, targets, tol))
     result = pictures.finish(final, record.position_at(-1), goals, costs, reason=rule.reason,
                              converged_step=rule.converged_step, cycle=rule.cycle,
                              detection=record.detection if sensing else None,
-                             covered=record.covered_fraction if sensing else None)
+                             covered=record.covered_fraction if sensing else None,
+                             density=final.density if moving(inputs) else None, **balance)
     files = {name for name in ("summary.json", *trajectory_files(), "positions.csv", "cost.csv", "labels.npz",
                                "labels.png", "shares.csv", "map.yaml", "map.pgm", "dropped.npz") if (out / name).exists()}
     if inputs.density is not None:
@@ -113,9 +128,10 @@ def render_outputs(out: Path, inputs: Inputs, record: RunRecord, output: OutputS
         replay(pictures, inputs, record, record.steps, progress)
         final = next(partitions(inputs, record, [record.steps]))
         used = record.extra("next_weights")
-        goals = inputs.controller(record.position_at(-1), step=record.steps,
-                                  weights=used[-1] if used else None).goals(final)
-        return finish(pictures, out, inputs, record, final, goals)
+        team = inputs.controller(record.position_at(-1), step=record.steps, weights=used[-1] if used else None)
+        balancer = getattr(team, "balancer", None)
+        targets = None if balancer is None else balancer.target_mass(final) / final.mass.sum()
+        return finish(pictures, out, inputs, record, final, team.goals(final), targets=targets)
     except BaseException:
         pictures.abort()
         raise
@@ -158,4 +174,4 @@ def render_run(run_dir, out_dir=None, *, output: OutputSpec | None = None, overw
 
 
 __all__ = ["render_outputs", "read_run", "render_run", "run_pictures", "replay", "finish", "partitions",
-           "snapshot_name", "Progress"]
+           "snapshot_name", "moving", "Progress"]

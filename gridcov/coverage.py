@@ -107,6 +107,8 @@ class Coverage:
         if len(positions) > grid.free_count:
             raise InputError(f"start: {len(positions)} robots do not fit in {grid.free_count} free cells")
         n = len(positions)
+        if sensing is not None:
+            sensing.check_team(n)       # per-robot radii: one per robot
         self.max_speed = check_speeds(max_speed, n)
         self.kind = choice(kind, "kind", KINDS)
         self.balancer = None

@@ -64,6 +64,9 @@ def check_objective(objective, sensing, method: str, radius) -> str:
         if radius is not None:
             raise InputError(f'radius: objective="detection" limits cells to the sensing radius itself; '
                              f'leave radius out, got {describe(radius)}')
+        if sensing.per_robot:
+            raise InputError(f'sensing: objective="detection" takes one sensing radius for the whole team, '
+                             f'got one per robot {describe(sensing.radius)}')
     return objective
 
 

@@ -16,9 +16,11 @@ class TeamSpec:
     max_speed: float | None = None     # None: [motion] max_speed
     weight: float | None = None        # the cells' starting weight (None: 0 power, 1 multiplicative)
     capacity: float | None = None      # with balance: None takes the robot's top speed
+    sensing_radius: float | None = None    # None: [sensing] radius (which a team entry needs)
 
 
-TEAM_KEYS = {"count": integer(1), "name": text, "max_speed": number(), "weight": finite, "capacity": number()}
+TEAM_KEYS = {"count": integer(1), "name": text, "max_speed": number(), "weight": finite, "capacity": number(),
+             "sensing_radius": number()}
 
 
 def team_table(v):
@@ -45,6 +47,10 @@ def check_team(scenario, source: str) -> None:
     """The [robots] team, cells and balance keys against each other and [motion]."""
     r = scenario.robots
     entries = r.team or ()
+    for k, entry in enumerate(entries):
+        if entry.sensing_radius is not None and scenario.sensing is None:
+            raise ScenarioError(f"{source}: [robots] team[{k}] sensing_radius: needs a [sensing] section "
+                                f"(its falloff, and the radius of robots that give none)")
     if r.cells == "plain":
         for k, entry in enumerate(entries):
             if entry.weight is not None:
@@ -69,7 +75,8 @@ def check_team(scenario, source: str) -> None:
 def team_arrays(scenario) -> dict:
     """Per robot, from [[robots.team]] (in robot order) and [motion]: ``max_speed``
     (a number, None or an (N,) list), ``weights`` (None for plain cells or none given),
-    ``capacity`` (with balance) and ``names``."""
+    ``capacity`` (with balance), ``names`` and ``sensing_radius`` (None when no entry
+    gives one, else an (N,) list, [sensing] radius for the robots that give none)."""
     r, m = scenario.robots, scenario.motion
     entries = r.team or (TeamSpec(count=r.count),)
     per_robot = [e for e in entries for _ in range(e.count)]
@@ -83,8 +90,10 @@ def team_arrays(scenario) -> dict:
     capacity = None if not r.balance else \
         [e.capacity if e.capacity is not None else (m.max_speed if e.max_speed is None else e.max_speed)
          for e in per_robot]
+    radii = None if all(e.sensing_radius is None for e in per_robot) else \
+        [scenario.sensing.radius if e.sensing_radius is None else e.sensing_radius for e in per_robot]
     return {"max_speed": speed, "weights": weights, "capacity": capacity,
-            "names": [e.name for e in per_robot]}
+            "names": [e.name for e in per_robot], "sensing_radius": radii}
 
 
 __all__ = ["TeamSpec", "TEAM_KEYS", "team_table", "check_team", "team_arrays"]

@@ -247,6 +247,25 @@ def test_sensed_knowledge_spreads_and_coverage_improves():
     assert sensed.costs[-1] < 1.03 * clairvoyant.costs[-1]            # measured 1.0067
 
 
+def test_each_robot_senses_to_its_own_radius():
+    """Per-robot radii: after the first step each robot knows the disc of its own radius
+    around its start (the sensor's cells, counted apart), and wrong counts are refused."""
+    grid = gridcov.load_map(MAPS / "office.yaml")
+    start = gridcov.start_positions(grid, 3, "random", seed=2)
+    radii = [0.5, 2.0, 1.0]
+    run = distributed.run(grid, start, knowledge="sensed", sensing_radius=radii, iterations=1, max_speed=0.5)
+    for i, radius in enumerate(radii):
+        disc = distributed.Sensor(grid, gridcov.density.uniform(grid), radius).read(start[i])[0]
+        assert run.known_fraction[0, i] == len(disc) / grid.free_count
+    same = distributed.run(grid, start, knowledge="sensed", sensing_radius=[1.0] * 3, iterations=3, max_speed=0.5)
+    alike = distributed.run(grid, start, knowledge="sensed", sensing_radius=1.0, iterations=3, max_speed=0.5)
+    assert same.positions.tobytes() == alike.positions.tobytes()
+    with pytest.raises(InputError, match=r"^sensing_radius: expected one radius per robot \(3\), got 2$"):
+        distributed.run(grid, start, knowledge="sensed", sensing_radius=[1.0, 2.0])
+    with pytest.raises(InputError, match=r"^sensing_radius: expected radii > 0 in metres, got -1"):
+        distributed.run(grid, start, knowledge="sensed", sensing_radius=[1.0, -1.0, 2.0])
+
+
 def test_handover_carries_knowledge():
     """Knowledge a robot never sensed itself arrives only with handovers: at the end some
     robots know phi on more cells than their own sensing gave them (discs of the radius

@@ -153,3 +153,59 @@ def test_bad_team_settings_are_answered_in_one_line(office, kwargs, message):
     with pytest.raises(InputError, match=message) as info:
         Coverage(office, start, **kwargs)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("falloff", ["exponential", "linear", "none"])
+def test_each_robot_senses_to_its_own_radius(office, falloff):
+    """Per-robot radii against sums written here from the partition's labels and distances."""
+    start = gridcov.start_positions(office, 4, seed=6)
+    x, y = np.meshgrid(*office.cell_centres())
+    part = gridcov.geodesic_voronoi(office, start, density=np.exp(-((x - 8) ** 2 + (y - 6) ** 2) / 20) + 0.05)
+    radii = np.array([1.0, 2.5, 4.0, 0.5])
+    model = gridcov.Sensing(radii, falloff)
+    own = part.labels >= 0
+    d, r = part.distance[own], radii[part.labels[own]]
+    phi = part.density[own]
+    f = {"exponential": np.where(d <= r, np.exp(-d / (r / 2)), 0.0), "linear": np.clip(1 - d / r, 0, None),
+         "none": (d <= r).astype(float)}[falloff]
+    assert model.detection(part) == pytest.approx((phi * f).sum() * office.cell_area, rel=1e-12)
+    assert model.covered_fraction(part) == pytest.approx((phi * (d <= r)).sum() / part.density.sum(), rel=1e-12)
+    alike = gridcov.Sensing(2.5, falloff)
+    assert gridcov.Sensing([2.5] * 4, falloff).detection(part) == alike.detection(part)   # bit for bit
+    assert model.detection(part) != alike.detection(part)
+
+
+def test_a_run_reports_detection_with_per_robot_radii(office):
+    start = gridcov.start_positions(office, 3, seed=2)
+    radii = (0.8, 1.6, 3.0)
+    run = lloyd(office, start, max_speed=1.0, iterations=4, sensing=gridcov.Sensing(radii, "none"))
+    part = gridcov.geodesic_voronoi(office, run.positions[-1])
+    assert run.covered_fraction[-1] == gridcov.Sensing(radii, "none").covered_fraction(part)
+    assert run.settings["sensing"]["radius"] == radii
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: gridcov.Sensing([1.0, -2.0]), r"^sensing radius: expected radii > 0 in metres, got -2\.0$"),
+    (lambda: gridcov.Sensing([1.0, np.nan]), r"^sensing radius: expected radii > 0 in metres, got nan$"),
+    (lambda: gridcov.Sensing([]), r"^sensing radius: expected a finite number > 0 or one per robot, got "),
+    (lambda: gridcov.Sensing([1.0, np.inf]), r"^sensing radius: expected finite radii per robot"),
+    (lambda: gridcov.Sensing([[1.0, 2.0]]), r"^sensing radius: expected a number > 0 in metres or one per robot"),
+    (lambda: gridcov.Sensing([1.0, 2.0], scale=[1.0]), r"^sensing scale: expected 2 numbers \(one per radius\)"),
+])
+def test_bad_per_robot_radii_are_answered_in_one_line(make, message):
+    with pytest.raises(InputError, match=message) as info:
+        make()
+    assert "\n" not in str(info.value)
+
+
+def test_radii_for_another_team_size_are_refused_before_the_run(office):
+    with pytest.raises(InputError, match=r"^sensing radius: expected 3 numbers \(one per robot\), got 2$"):
+        Coverage(office, gridcov.start_positions(office, 3, seed=1), sensing=gridcov.Sensing([1.0, 2.0]))
+
+
+def test_the_detection_objective_refuses_per_robot_radii(office):
+    with pytest.raises(InputError, match=r'^sensing: objective="detection" takes one sensing radius for the '
+                                         r'whole team, got one per robot') as info:
+        Coverage(office, gridcov.start_positions(office, 2, seed=1), objective="detection",
+                 sensing=gridcov.Sensing([1.0, 2.0]))
+    assert "\n" not in str(info.value)

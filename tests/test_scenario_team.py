@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import json
 
 import numpy as np
@@ -66,7 +67,7 @@ def gridcov_root():
     ({"team": [{"count": 2}, {"count": 0}]}, r"\[robots\] team\[1\] count: expected an integer >= 1, got 0$"),
     ({"team": [{"max_speed": -1.0}]}, r"\[robots\] team\[0\] max_speed: expected a number > 0, got -1.0$"),
     ({"team": [{"speed": 1.0}]}, r"\[robots\] team\[0\]: expected keys among count, name, max_speed, weight, "
-                                 r"capacity, got 'speed'$"),
+                                 r"capacity, sensing_radius, got 'speed'$"),
     ({"team": [{"weight": float("nan")}]}, r"\[robots\] team\[0\] weight: expected a finite number, got nan$"),
     ({"team": "scouts"}, r"\[robots\] team: expected a list of \[\[robots.team\]\] tables, got 'scouts'$"),
     ({"count": 5}, r"\[robots\] count: 5 robots but \[\[robots.team\]\] lists 12$"),
@@ -76,11 +77,26 @@ def gridcov_root():
     ({"cells": "multiplicative", "balance": False, "team": [{"weight": 0.0}]},
      r"\[robots\] team\[0\] weight: expected a number > 0 for cells = \"multiplicative\", got 0$"),
     ({"cells": "hexagonal"}, r"\[robots\] cells: expected one of \"plain\", \"power\", \"multiplicative\""),
+    ({"team": [{"count": 12, "sensing_radius": 2.0}]},
+     r"\[robots\] team\[0\] sensing_radius: needs a \[sensing\] section"),
+    ({"team": [{"count": 12, "sensing_radius": 0.0}]},
+     r"\[robots\] team\[0\] sensing_radius: expected a number > 0, got 0.0$"),
 ])
 def test_bad_team_tables_are_answered_in_one_line(robots, message):
     with pytest.raises(ScenarioError, match=r"^t\.toml: " + message) as info:
         team_scenario(robots=robots)
     assert "\n" not in str(info.value)
+
+
+def test_team_entries_sense_to_their_own_radii():
+    robots = {"team": [{"name": "scout", "count": 4, "max_speed": 2.0, "sensing_radius": 3.0},
+                       {"name": "cart", "count": 8}]}
+    scenario = team_scenario(robots=robots, sensing={"radius": 1.5, "falloff": "none"})
+    assert scenario.team_arrays()["sensing_radius"] == [3.0] * 4 + [1.5] * 8
+    inputs = gridcov.runner.inputs.prepare(scenario)
+    assert inputs.sensing.radius == (3.0,) * 4 + (1.5,) * 8
+    assert Scenario.from_dict(scenario.to_dict(), source="again").robots.team == scenario.robots.team
+    assert team_scenario(sensing={"radius": 1.5}).team_arrays()["sensing_radius"] is None
 
 
 def test_balancing_without_a_top_speed_needs_capacities():
@@ -171,3 +187,49 @@ def test_gridcov_run_with_density_frames(tmp_path):
     with pytest.raises(RunInterrupted):
         run_scenario(scenario, tmp_path / "part", progress=hook)
     np.testing.assert_array_equal(resume_run(tmp_path / "part").coverage.positions, result.coverage.positions)
+
+
+@pytest.mark.parametrize("frame, message", [
+    (np.ones((3, 3)), r"frames\[1\] \S+b\.npy: density \(shape \(3, 3\)\) must have the same shape as the map"),
+    ("nan", r"frames\[1\] \S+b\.npy: density: expected finite values, got nan at cell \(row 5, col 5\)"),
+    ("negative", r"frames\[1\] \S+b\.npy: density: expected non-negative values, got -1 at cell"),
+    ("text", r"frames\[1\]: \S+b\.npy is not a readable \.npy array"),
+])
+def test_gridcov_run_names_a_bad_density_frame_in_one_line(tmp_path, capsys, frame, message):
+    from gridcov.cli import main
+
+    shape = gridcov.load_map(OFFICE).shape
+    np.save(tmp_path / "a.npy", np.ones(shape))
+    if isinstance(frame, str) and frame == "text":
+        (tmp_path / "b.npy").write_text("not an array")
+    else:
+        bad = frame if not isinstance(frame, str) else np.ones(shape)
+        if isinstance(frame, str) and frame == "nan":
+            bad[5, 5] = np.nan
+        elif isinstance(frame, str) and frame == "negative":
+            bad = -bad
+        np.save(tmp_path / "b.npy", bad)
+    (tmp_path / "s.toml").write_text(f'[map]\npath = "{OFFICE}"\n[density]\nkind = "frames"\n'
+                                     f'frames = ["{tmp_path / "a.npy"}", "{tmp_path / "b.npy"}"]\ntimes = [0, 10]\n'
+                                     '[motion]\niterations = 2\n[output]\nanimation = false\nsnapshots = []\n')
+    status = main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err and err.count("\n") == 1
+    assert re.match(r"^gridcov run: error: \S+s\.toml: \[density\] " + message, err)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("team, message", [
+    ('count = 3\nweight = nan', r"\[robots\] team\[0\] weight: expected a finite number, got nan$"),
+    ('count = 3\nweight = -1.0', r"\[robots\] team\[0\] weight: expected a number > 0 for cells = \"multiplicative\", got -1$"),
+    ('count = 2', r"\[robots\] count: 3 robots but \[\[robots.team\]\] lists 2$"),
+])
+def test_gridcov_run_names_a_bad_weight_in_one_line(tmp_path, capsys, team, message):
+    from gridcov.cli import main
+
+    (tmp_path / "s.toml").write_text(f'[map]\npath = "{OFFICE}"\n[robots]\ncount = 3\ncells = "multiplicative"\n'
+                                     f'[[robots.team]]\n{team}\n')
+    status = main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err and err.count("\n") == 1
+    assert re.match(r"^gridcov run: error: \S+s\.toml: " + message, err.strip())

@@ -65,9 +65,9 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         Probability that a copy is lost (0 <= loss < 1).
     knowledge : {"known", "sensed"}
         ``"known"``: every robot knows the density. ``"sensed"``: a robot knows it only
-        within ``sensing_radius`` metres of where it has been and where a previous owner
-        handed it over; elsewhere it assumes ``prior`` per m^2 (default: the mean of what
-        it knows).
+        within ``sensing_radius`` metres (one number, or one per robot) of where it has
+        been and where a previous owner handed it over; elsewhere it assumes ``prior``
+        per m^2 (default: the mean of what it knows).
     faults : {robot: step}, optional
         Robots that fail (go silent and stop) at the start of a step.
     timeout : int, optional
@@ -148,7 +148,12 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     if knowledge == "sensed":
         if sensing_radius is None:
             raise InputError("sensing_radius: the sensed mode needs a sensing radius in metres")
-        sensing_radius = positive_number(sensing_radius, "sensing_radius")
+        sensed_radius = radii(sensing_radius, "sensing_radius", n)      # one per robot
+        if sensed_radius is None:
+            raise InputError("sensing_radius: the sensed mode needs a finite sensing radius in metres, got inf")
+        sensing_radius = radius_setting(sensed_radius)
+    else:
+        sensed_radius = [sensing_radius] * n
     if prior is not None:
         prior = positive_number(prior, "prior", allow_zero=True)
     faults = _faults(faults, n)
@@ -197,7 +202,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
                              sensing=sensing, method=method)
     state = padded_state(grid.free)
     specs = [{"robot_id": i, "position": pos[i], "grid": grid, "knowledge": knowledge, "phi": phi,
-              "prior": prior, "sensing_radius": sensing_radius, "settings": settings, "record": record,
+              "prior": prior, "sensing_radius": sensed_radius[i], "settings": settings, "record": record,
               "state": None if processes else state,
               "radius": None if site_radius is None else float(site_radius[i])} for i in range(n)]
     if lonely and site_radius is None:

@@ -43,7 +43,10 @@ class Inputs:
     @property
     def sensing(self) -> Sensing | None:
         s = self.scenario.sensing
-        return None if s is None else Sensing(s.radius, s.falloff, s.scale)
+        if s is None:
+            return None
+        radii = self.scenario.team_arrays()["sensing_radius"]       # robots that differ: one each
+        return Sensing(s.radius if radii is None else tuple(radii), s.falloff, s.scale)
 
     def field_at(self, t: float) -> np.ndarray | None:
         """The density field at ``t`` seconds (None: uniform)."""
@@ -133,7 +136,7 @@ def _make_moving(d, grid: GridMap):
                                  baseline=d.baseline, speed=d.speed, mode=d.mode)
         info = {"kind": d.kind}
     else:
-        frames = [_read_frame(grid, f, d) for f in d.frames]
+        frames = [_read_frame(grid, f, d, k) for k, f in enumerate(d.frames)]
         moving = DensityFrames(frames, d.times)
         info = {"kind": d.kind, "frames": {str(f): sha256_file(Path(f)) for f in d.frames}}
     moving.check(grid)
@@ -141,15 +144,20 @@ def _make_moving(d, grid: GridMap):
     return moving, info
 
 
-def _read_frame(grid: GridMap, path: Path, d) -> np.ndarray:
-    """A frame from a .npy array of the map's shape, or an image (as [density] image)."""
+def _read_frame(grid: GridMap, path: Path, d, k: int) -> np.ndarray:
+    """Frame ``k`` from a .npy array of the map's shape, or an image (as [density] image);
+    what is wrong with it is said of ``frames[k]`` and its file."""
     if Path(path).suffix.lower() == ".npy":
         try:
             values = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
-            raise InputError(f"frames: {path} is not a readable .npy array ({exc})") from None
-        return densities.from_array(grid, values)
-    return densities.from_image(grid, path, resize=d.resize, invert=d.invert)
+            raise InputError(f"frames[{k}]: {path} is not a readable .npy array ({exc})") from None
+    try:
+        if Path(path).suffix.lower() == ".npy":
+            return densities.from_array(grid, values)
+        return densities.from_image(grid, path, resize=d.resize, invert=d.invert)
+    except InputError as exc:
+        raise type(exc)(f"frames[{k}] {path}: {exc}") from None
 
 
 def _make_start(scenario: Scenario, grid: GridMap, source: str, density=None) -> np.ndarray:

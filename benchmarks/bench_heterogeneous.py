@@ -9,6 +9,8 @@ Sections:
   cells     weighted partitions (power, multiplicative) against the plain partition of the
             same sites, Dijkstra and fast marching, medians of interleaved repeats; and the
             cells the weighted fronts pop, per free cell.
+  anyangle  weighted cells on the any-angle engine against its plain partition, and the
+            share of free cells whose owner is the weighted Dijkstra cells' owner.
   balance   the balancing rule on the bundled building maps: steps until every robot's mass
             share is within 1 % of its target, and the shares then.
   hotspot   a hotspot crossing the office map: detection value and covered fraction over time
@@ -125,6 +127,44 @@ def section_cells(quick: bool, repeats: int) -> str:
             "plain pre-pass; fast marching marches every robot alone (both cores).\n")
 
 
+def section_anyangle(quick: bool, repeats: int) -> str:
+    """Weighted cells on the any-angle engine (one lone flood per robot, each keeping its
+    taut paths) against its plain partition, and how far the weighted cells are from the
+    weighted Dijkstra cells of the same weights (the engines' metrics differ)."""
+    grids = building_maps(True)
+    if not quick:
+        grids["small house (ROS)"] = gridcov.load_map(ROOT / "maps/ros/aws_small_house/map.yaml").largest_component()
+    rows = []
+    note = load_note()
+    for name, grid in grids.items():
+        n = 12
+        sites = gridcov.start_positions(grid, n, seed=1)
+        rng = np.random.default_rng(2)
+        power = rng.uniform(0.0, 1.0, n) * grid.free_count * grid.cell_area / n
+        mult = rng.uniform(0.7, 1.4, n)
+        funcs = {
+            "plain": lambda: gridcov.geodesic_voronoi(grid, sites, method="anyangle"),
+            "power": lambda: gridcov.geodesic_voronoi(grid, sites, method="anyangle", weights=power),
+            "mult": lambda: gridcov.geodesic_voronoi(grid, sites, method="anyangle", weights=mult,
+                                                     kind="multiplicative"),
+        }
+        t = timed(funcs, repeats)
+        agree = []
+        for w, kind in ((power, "power"), (mult, "multiplicative")):
+            a = gridcov.geodesic_voronoi(grid, sites, method="anyangle", weights=w, kind=kind).labels
+            d = gridcov.geodesic_voronoi(grid, sites, weights=w, kind=kind).labels
+            agree.append(100 * float((a == d)[grid.free].mean()))
+        rows.append(f"| {name} | {grid.shape[0]} x {grid.shape[1]} | {n} | {t['plain'] * 1e3:.0f} | "
+                    f"{t['power'] * 1e3:.0f} ({t['power'] / t['plain']:.1f}x) | "
+                    f"{t['mult'] * 1e3:.0f} ({t['mult'] / t['plain']:.1f}x) | {agree[0]:.1f} % / {agree[1]:.1f} % |")
+        print(rows[-1], flush=True)
+    head = ("| map | cells | robots | plain any-angle ms | power ms (ratio) | multiplicative ms (ratio) | "
+            "free cells with the Dijkstra owner, power / mult. |\n|---|---|---|---|---|---|---|")
+    return (f"### Weighted cells on the any-angle engine\n\n{head}\n" + "\n".join(rows) +
+            f"\n\nMedians of {repeats} interleaved runs; {note} (at the start). Weights as above; "
+            "every robot flooded alone (both cores), each keeping its taut paths.\n")
+
+
 def balance_case(grid, kind: str, n: int, seed: int, iterations: int) -> dict:
     speeds = np.array([1.0, 2.0, 1.5] * (n // 3))
     start = gridcov.start_positions(grid, n, seed=seed)
@@ -227,7 +267,8 @@ def section_hotspot(quick: bool, repeats: int) -> str:
             f"{note} (at the start).\n")
 
 
-SECTIONS = {"cells": section_cells, "balance": section_balance, "hotspot": section_hotspot}
+SECTIONS = {"cells": section_cells, "anyangle": section_anyangle, "balance": section_balance,
+            "hotspot": section_hotspot}
 
 
 def main(argv=None):

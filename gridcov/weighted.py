@@ -74,7 +74,9 @@ def weighted_cells(grid, pts: np.ndarray, cells: np.ndarray, weights: np.ndarray
     one site's (labels, distances, waypoints, taut paths or None) by that engine."""
     if method == "dijkstra":
         return weighted_dijkstra(grid, pts, cells, weights, kind, want_waypoints, dijkstra_state), None
-    return weighted_lone(grid, pts, weights, kind, want_waypoints, lone_field)
+    # the any-angle engine runs its passes on the worker threads itself: its floods, one
+    # after another (on worker threads they would wait on the workers they occupy)
+    return weighted_lone(grid, pts, weights, kind, want_waypoints, lone_field, on_workers=method != "anyangle")
 
 
 class SitePaths:
@@ -151,11 +153,13 @@ def _reach(largest_key: float, weights: np.ndarray, code: int, scale: float) -> 
     return np.where(np.isfinite(fixed) & (fixed < 2.0 ** 62), fixed, 2.0 ** 62).astype(np.int64)
 
 
-def weighted_lone(grid, pts: np.ndarray, weights: np.ndarray, kind: str, want_waypoints: bool, lone_field):
+def weighted_lone(grid, pts: np.ndarray, weights: np.ndarray, kind: str, want_waypoints: bool, lone_field,
+                  on_workers: bool = True):
     """Flat padded (labels, distances, waypoints or None) of weighted cells on an engine
     without a pruning proof, and the sites' :class:`SitePaths` (None where the engine
     gives no taut paths): each site run alone (``lone_field(points)``), then the argmin
-    of the keys, ties to the lowest index."""
+    of the keys, ties to the lowest index. ``on_workers``: run the sites on the worker
+    threads, as many at once as there are (False: in turn, in this thread)."""
     n = (grid.shape[0] + 2) * (grid.shape[1] + 2)
     code = _KIND_CODES[kind]
     labels = np.full(n, -1, dtype=np.int32)
@@ -163,7 +167,7 @@ def weighted_lone(grid, pts: np.ndarray, weights: np.ndarray, kind: str, want_wa
     values = np.full(n, np.inf)
     waypoints = np.zeros((2, n)) if want_waypoints else np.zeros((2, 1))
     none = np.zeros((2, 1))
-    batch = max(1, worker_count())
+    batch = max(1, worker_count()) if on_workers else 1
     paths = []
     for start in range(0, len(pts), batch):
         fields = map_tasks(lambda i: lone_field(pts[i:i + 1]),

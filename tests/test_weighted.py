@@ -261,3 +261,18 @@ def test_any_angle_weighted_robots_walk_exact_paths_beyond_their_cells(kind, wei
                 assert length == pytest.approx(want, rel=1e-9, abs=1e-9)
                 reached += 1
     assert reached > 0
+
+
+@pytest.mark.timeout(240)
+def test_any_angle_weighted_cells_on_a_map_of_several_row_chunks(monkeypatch):
+    """The any-angle engine spreads its own passes over the worker threads: weighted sites
+    run one after another, never from the workers (where they waited on themselves)."""
+    monkeypatch.setattr(gridcov.config, "THREADS", 2)
+    grid = gridcov.synthetic.office(resolution=0.04)
+    assert grid.shape[0] > gridcov.config.REDUCTION_CHUNK_ROWS        # several row chunks
+    sites = gridcov.start_positions(grid, 3, seed=4)
+    weights = [0.0, 8.0, -3.0]
+    part = geodesic_voronoi(grid, sites, method="anyangle", weights=weights)
+    fields = np.stack([geodesic_voronoi(grid, sites[i:i + 1], method="anyangle").distance for i in range(3)])
+    labels, ambiguous = oracle(fields, weights, "power")
+    np.testing.assert_array_equal(part.labels[~ambiguous], labels[~ambiguous])

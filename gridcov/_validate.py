@@ -177,8 +177,9 @@ def radii(value, name: str, n: int) -> np.ndarray | None:
         if not (number > 0):   # also NaN
             raise InputError(f"{name}: expected a number > 0 in metres (inf: no limit), got {describe(value)}")
         return None if number == math.inf else np.full(n, number)
-    try:
-        arr = np.array(value, dtype=np.float64)
+    try:        # real numbers only: complex ones are not radii (and numpy would warn)
+        raw = np.asarray(value)
+        arr = raw.astype(np.float64) if raw.dtype.kind in "biuf" else None
     except (TypeError, ValueError, OverflowError):
         arr = None
     if arr is None or arr.ndim != 1 or isinstance(value, (str, bytes)):

@@ -89,7 +89,7 @@ def _radius_or_radii(value, name: str):
     """One finite radius > 0 (a float), or one per robot (a tuple of floats), checked as
     gridcov._validate.radii checks the controller's ``radius=``; else a one-line
     InputError naming ``name``."""
-    if not isinstance(value, (list, tuple, np.ndarray)) or np.ndim(value) == 0:
+    if not isinstance(value, (list, tuple, np.ndarray)) or (isinstance(value, np.ndarray) and value.ndim == 0):
         return positive_number(value, name)
     arr = radii(value, name, len(value)) if len(value) else None
     if arr is None:

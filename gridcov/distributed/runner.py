@@ -145,6 +145,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     if loss >= 1:
         raise InputError(f"loss: expected a probability below 1, got {loss}")
     knowledge = choice(knowledge, "knowledge", KNOWLEDGE)
+    sensed_radius = [sensing_radius] * n
     if knowledge == "sensed":
         if sensing_radius is None:
             raise InputError("sensing_radius: the sensed mode needs a sensing radius in metres")
@@ -152,8 +153,6 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         if sensed_radius is None:
             raise InputError("sensing_radius: the sensed mode needs a finite sensing radius in metres, got inf")
         sensing_radius = radius_setting(sensed_radius)
-    else:
-        sensed_radius = [sensing_radius] * n
     if prior is not None:
         prior = positive_number(prior, "prior", allow_zero=True)
     faults = _faults(faults, n)

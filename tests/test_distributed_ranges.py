@@ -200,7 +200,9 @@ def test_the_example_runs(capsys):
     import runpy
 
     example = runpy.run_path(str(MAPS.parent / "examples" / "distributed_ranges.py"), run_name="example")
-    assert example["main"](["--robots", "4", "--iterations", "5", "--range", "3"]) == 0
+    # at 3 m one of the 4 robots hears nobody: the example shows what that does, and says so
+    with pytest.warns(GridcovWarning, match="hear no other robot"):
+        assert example["main"](["--robots", "4", "--iterations", "5", "--range", "3"]) == 0
     out = capsys.readouterr().out
     for words in ("direct (hears 3 m only)", "relayed (hops=None", "range-limited (r = 1.46 m)",
                   "to the bit: True", "detection value"):

@@ -277,7 +277,7 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, help="also write the markdown here (refuses to overwrite)")
     parser.add_argument("--plot", type=Path, help="with the sweep: draw the README's figure here")
     parser.add_argument("--ranges", help="sweep: radio ranges in metres, comma-separated (default: 1-12 m)")
-    parser.add_argument("--conditions", help=f"sweep: some of {', '.join(n for n, _ in CONDITIONS)}, comma-separated")
+    parser.add_argument("--conditions", help=f"sweep: some of {', '.join(n for n, _ in CONDITIONS)}, comma-separated".replace("%", "%%"))
     parser.add_argument("--modes", help=f"sweep: some of {', '.join(n for n, _ in MODES)}, comma-separated")
     parser.add_argument("--maps", help="sweep: some of office, Willow, comma-separated")
     parser.add_argument("--falloffs", default="exponential,linear,none", help="detection: falloffs, comma-separated")

@@ -93,6 +93,24 @@ def place_sites(dist, labels, seeds, seed_labels):
     return placed[:n]
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _record_change(affected, gained, labels, u, lab, upw, pw):
+    """Flag the label cell ``u`` is taken from and ``lab``, which gets it, and widen
+    ``lab``'s box (padded rows and columns) to ``u``; called before ``labels[u]`` is set.
+    Inlined (numba IR) into the queue loop's four relabelling branches: one copy of the
+    bookkeeping, the loop compiled as when each branch spelled it out."""
+    old = labels[u]
+    if old >= 0:
+        affected[old] = 1
+    affected[lab] = 1
+    r = np.int64(u // upw)
+    c = np.int64(u) - r * pw
+    gained[lab, 0] = min(gained[lab, 0], r)
+    gained[lab, 1] = max(gained[lab, 1], r)
+    gained[lab, 2] = min(gained[lab, 2], c)
+    gained[lab, 3] = max(gained[lab, 3], c)
+
+
 @nb.njit(cache=True, nogil=True)
 def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
          waypoint, site_rc, want_waypoints, row0, col0, affected, gained, limit):
@@ -189,32 +207,14 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             for u, du in ((north, dn), (v + one_step, de), (south, ds), (v - one_step, dw)):
                 if nd < du:
                     if track:   # what changed, for the update's moments
-                        old = labels[u]
-                        if old >= 0:
-                            affected[old] = 1
-                        affected[lab] = 1
-                        r = np.int64(u // upw)
-                        c = np.int64(u) - r * pw
-                        gained[lab, 0] = min(gained[lab, 0], r)
-                        gained[lab, 1] = max(gained[lab, 1], r)
-                        gained[lab, 2] = min(gained[lab, 2], c)
-                        gained[lab, 3] = max(gained[lab, 3], c)
+                        _record_change(affected, gained, labels, u, lab, upw, pw)
                     dist[u] = nd
                     labels[u] = lab
                     buckets[nb_, np.uint64(blen[nb_])] = u
                     blen[nb_] += 1
                 elif nd == du and lab < labels[u]:
                     if track:   # what changed, for the update's moments
-                        old = labels[u]
-                        if old >= 0:
-                            affected[old] = 1
-                        affected[lab] = 1
-                        r = np.int64(u // upw)
-                        c = np.int64(u) - r * pw
-                        gained[lab, 0] = min(gained[lab, 0], r)
-                        gained[lab, 1] = max(gained[lab, 1], r)
-                        gained[lab, 2] = min(gained[lab, 2], c)
-                        gained[lab, 3] = max(gained[lab, 3], c)
+                        _record_change(affected, gained, labels, u, lab, upw, pw)
                     labels[u] = lab
                     if push_ties:
                         buckets[nb_, np.uint64(blen[nb_])] = u
@@ -234,32 +234,14 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
                     du = dist[u]
                     if nd < du:
                         if track:   # what changed, for the update's moments
-                            old = labels[u]
-                            if old >= 0:
-                                affected[old] = 1
-                            affected[lab] = 1
-                            r = np.int64(u // upw)
-                            c = np.int64(u) - r * pw
-                            gained[lab, 0] = min(gained[lab, 0], r)
-                            gained[lab, 1] = max(gained[lab, 1], r)
-                            gained[lab, 2] = min(gained[lab, 2], c)
-                            gained[lab, 3] = max(gained[lab, 3], c)
+                            _record_change(affected, gained, labels, u, lab, upw, pw)
                         dist[u] = nd
                         labels[u] = lab
                         buckets[nb_, np.uint64(blen[nb_])] = u
                         blen[nb_] += 1
                     elif nd == du and lab < labels[u]:
                         if track:   # what changed, for the update's moments
-                            old = labels[u]
-                            if old >= 0:
-                                affected[old] = 1
-                            affected[lab] = 1
-                            r = np.int64(u // upw)
-                            c = np.int64(u) - r * pw
-                            gained[lab, 0] = min(gained[lab, 0], r)
-                            gained[lab, 1] = max(gained[lab, 1], r)
-                            gained[lab, 2] = min(gained[lab, 2], c)
-                            gained[lab, 3] = max(gained[lab, 3], c)
+                            _record_change(affected, gained, labels, u, lab, upw, pw)
                         labels[u] = lab
                         if push_ties:
                             buckets[nb_, np.uint64(blen[nb_])] = u

@@ -79,3 +79,36 @@ def below_title(pixels: np.ndarray) -> np.ndarray:
     """A figure's pixels without the top tenth, where its title is written (two moments
     of a run differ in the title whatever they show)."""
     return pixels[len(pixels) // 10:]
+
+
+@pytest.fixture(scope="module")
+def speck_world():
+    """23 x 37 cells at 0.25 m with an odd origin, a wall, a free speck inside an obstacle
+    that no site can reach, and its partition by three sites: (grid, partition)."""
+    import gridcov
+
+    free = np.ones((23, 37), bool)
+    free[5:18, 12:15] = False
+    free[0:4, 30:37] = False
+    free[1:3, 32:35] = True           # a speck inside the obstacle: unreachable
+    grid = gridcov.GridMap(free, 0.25, (-3.0, 1.5))
+    sites = grid.cell_to_world([[2, 2], [20, 5], [10, 30]])
+    return grid, gridcov.geodesic_voronoi(grid, sites)
+
+
+def cell_lookup(free, labels, colors) -> np.ndarray:
+    """The expected label picture, one cell at a time: the obstacle colour, the unreachable
+    colour, or ``colors[label]``."""
+    from gridcov import render
+
+    h, w = labels.shape
+    out = np.zeros((h, w, 3), np.uint8)
+    for r in range(h):
+        for c in range(w):
+            if not free[r, c]:
+                out[r, c] = render.OBSTACLE_RGB
+            elif labels[r, c] < 0:
+                out[r, c] = render.UNREACHABLE_RGB
+            else:
+                out[r, c] = colors[labels[r, c]]
+    return out

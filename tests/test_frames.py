@@ -11,17 +11,7 @@ from skimage.color import deltaE_ciede2000, rgb2lab
 import gridcov
 from gridcov import GridMap, frames, marks, palette, render
 
-
-@pytest.fixture(scope="module")
-def world():
-    """23 x 37 cells at 0.25 m with an odd origin, a wall, a speck no site can reach."""
-    free = np.ones((23, 37), bool)
-    free[5:18, 12:15] = False
-    free[0:4, 30:37] = False
-    free[1:3, 32:35] = True           # a speck inside the obstacle: unreachable
-    grid = GridMap(free, 0.25, (-3.0, 1.5))
-    sites = grid.cell_to_world([[2, 2], [20, 5], [10, 30]])
-    return grid, gridcov.geodesic_voronoi(grid, sites)
+from conftest import cell_lookup
 
 
 COLOURS = np.array([(200, 120, 90), (90, 200, 140), (120, 140, 230)], np.uint8)
@@ -32,31 +22,16 @@ def bare(grid, n, **kw):
     return frames.FrameRenderer(grid, n, axes=False, legend=False, titles=False, **kw)
 
 
-def lookup(free, labels, colors):
-    """The expected panel, one cell at a time."""
-    h, w = labels.shape
-    out = np.zeros((h, w, 3), np.uint8)
-    for r in range(h):
-        for c in range(w):
-            if not free[r, c]:
-                out[r, c] = render.OBSTACLE_RGB
-            elif labels[r, c] < 0:
-                out[r, c] = render.UNREACHABLE_RGB
-            else:
-                out[r, c] = colors[labels[r, c]]
-    return out
-
-
 def full_view(grid):
     return grid.extent
 
 
 @pytest.mark.parametrize("scale", [1, 3])
-def test_panel_is_the_cell_lookup(world, scale):
-    grid, part = world
+def test_panel_is_the_cell_lookup(speck_world, scale):
+    grid, part = speck_world
     r = bare(grid, 3, pixels_per_cell=scale, view=full_view(grid))
     pixels = r.draw(part.labels, colours=COLOURS)
-    expected = np.repeat(np.repeat(lookup(grid.free, part.labels, COLOURS), scale, 0), scale, 1)
+    expected = np.repeat(np.repeat(cell_lookup(grid.free, part.labels, COLOURS), scale, 0), scale, 1)
     assert pixels.shape == expected.shape
     np.testing.assert_array_equal(pixels, expected)
 
@@ -71,16 +46,16 @@ def test_default_view_crops_to_the_free_cells_and_a_margin():
     assert r.view == render.free_view(grid)
 
 
-def test_smaller_picture_shows_free_space_and_covers_walls_by_their_share(world):
+def test_smaller_picture_shows_free_space_and_covers_walls_by_their_share(speck_world):
     """Two cells a pixel: a pixel over four free cells shows the cell under its centre;
     over four obstacle cells it is the obstacle colour; over a mix it lies between the
     obstacle colour and the colour of one of its free cells, at the obstacle share."""
-    grid, part = world
+    grid, part = speck_world
     free = grid.free[:22, :36]
     r = bare(grid, 3, pixels_per_cell=0.5, view=(-3.0, -3.0 + 36 * 0.25, 1.5 + 0.25, 1.5 + 23 * 0.25))
     pixels = r.draw(part.labels, colours=COLOURS).astype(float)
     assert pixels.shape == (11, 18, 3)
-    cell = lookup(grid.free, part.labels, COLOURS).astype(float)
+    cell = cell_lookup(grid.free, part.labels, COLOURS).astype(float)
     obstacle = np.array(render.OBSTACLE_RGB, float)
     for i in range(11):
         for j in range(18):
@@ -96,8 +71,8 @@ def test_smaller_picture_shows_free_space_and_covers_walls_by_their_share(world)
                 assert min(errors) <= 1.0
 
 
-def test_density_is_a_heat_map_under_translucent_cells(world):
-    grid, part = world
+def test_density_is_a_heat_map_under_translucent_cells(speck_world):
+    grid, part = speck_world
     x, y = np.meshgrid(*grid.cell_centres())
     phi = np.exp(-((x - 2.0) ** 2 + (y - 4.0) ** 2) / 4.0)
     alpha = 0.6
@@ -114,8 +89,8 @@ def test_density_is_a_heat_map_under_translucent_cells(world):
     assert (pixels[~grid.free] == render.OBSTACLE_RGB).all()
 
 
-def test_uniform_density_is_not_drawn(world):
-    grid, _ = world
+def test_uniform_density_is_not_drawn(speck_world):
+    grid, _ = speck_world
     assert not bare(grid, 3, density=np.full(grid.shape, 0.7)).show_density
     assert bare(grid, 3, density=np.full(grid.shape, 0.7), show_density=True).show_density
 
@@ -134,9 +109,9 @@ def expected_pixel(grid, xy, scale, box=None):
 
 
 @pytest.mark.parametrize("what", ["positions", "goals", "starts"])
-def test_markers_land_where_their_world_position_says(world, what):
+def test_markers_land_where_their_world_position_says(speck_world, what):
     """Row 0 is the top of the map; x grows to the right, y upward."""
-    grid, part = world
+    grid, part = speck_world
     scale = 8
     r = bare(grid, 3, pixels_per_cell=scale, view=full_view(grid), numbers=False)
     background = r.draw(part.labels, colours=COLOURS)
@@ -148,13 +123,13 @@ def test_markers_land_where_their_world_position_says(world, what):
 
 
 @pytest.mark.parametrize("scale", [dict(pixels_per_cell=10), dict(long_side_px=611), dict(long_side_px=75)])
-def test_markers_agree_with_the_axes_matplotlib_draws(world, scale):
+def test_markers_agree_with_the_axes_matplotlib_draws(speck_world, scale):
     """On a sheet with axes, a robot at (x, y) lands where matplotlib's own transform of
     the chrome's axes puts (x, y), at whole and fractional pixels per cell: the ticks read true."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    grid, part = world
+    grid, part = speck_world
     r = frames.FrameRenderer(grid, 3, numbers=False, view=full_view(grid), **scale)
     height, width = r.size
     p = r.panels[0]
@@ -170,8 +145,8 @@ def test_markers_agree_with_the_axes_matplotlib_draws(world, scale):
         assert np.hypot(centre[0] - (height - y_disp), centre[1] - x_disp) < 0.75
 
 
-def test_robot_numbers_are_drawn_beside_each_robot(world):
-    grid, part = world
+def test_robot_numbers_are_drawn_beside_each_robot(speck_world):
+    grid, part = speck_world
     scale = 10
     positions = grid.cell_to_world([[3, 4], [19, 8], [11, 27]])
     off = bare(grid, 3, pixels_per_cell=scale, view=full_view(grid), numbers=False)
@@ -187,9 +162,9 @@ def test_robot_numbers_are_drawn_beside_each_robot(world):
     assert not frames.FrameRenderer(grid, frames.NUMBERS_UP_TO + 1).numbers
 
 
-def test_trails_contrast_with_the_ground_below(world):
+def test_trails_contrast_with_the_ground_below(speck_world):
     """A trail across a dark and a light cell is light on the dark one, dark on the light one."""
-    grid, part = world
+    grid, part = speck_world
     scale = 6
     colours = np.array([(30, 30, 60), (245, 240, 200), (120, 140, 230)], np.uint8)
     r = bare(grid, 3, pixels_per_cell=scale, view=full_view(grid))
@@ -204,8 +179,8 @@ def test_trails_contrast_with_the_ground_below(world):
     assert (pixels[on_light].sum(axis=1) < ground[on_light].sum(axis=1)).all()
 
 
-def test_trails_stay_on_their_segment(world):
-    grid, part = world
+def test_trails_stay_on_their_segment(speck_world):
+    grid, part = speck_world
     scale = 6
     r = bare(grid, 3, pixels_per_cell=scale, view=full_view(grid))
     background = r.draw(part.labels, colours=COLOURS)
@@ -220,8 +195,8 @@ def test_trails_stay_on_their_segment(world):
     assert dist.max() < 3.0                     # and nowhere else
 
 
-def test_old_trail_fades_to_its_floor(world):
-    grid, part = world
+def test_old_trail_fades_to_its_floor(speck_world):
+    grid, part = speck_world
     scale = 6
     fade = 10
     r = bare(grid, 3, pixels_per_cell=scale, view=full_view(grid), trail_fade_steps=fade)
@@ -303,14 +278,14 @@ def test_colouring_grows_the_palette_for_a_clique():
     assert len(set(colours.tolist())) == n
 
 
-def test_neighbors_of_a_label_image_are_the_partitions(world):
-    grid, part = world
+def test_neighbors_of_a_label_image_are_the_partitions(speck_world):
+    grid, part = speck_world
     np.testing.assert_array_equal(palette.neighbors_of(part.labels, 3), part.neighbors)
 
 
 # -- the sheet ----------------------------------------------------------------------------------
-def test_sheet_keeps_the_chrome_outside_its_panels(world):
-    grid, part = world
+def test_sheet_keeps_the_chrome_outside_its_panels(speck_world):
+    grid, part = speck_world
     r = frames.FrameRenderer(grid, 3, panels=2, columns=2, pixels_per_cell=4, density=None)
     sheet = r.blank()
     chrome = r.chrome().copy()
@@ -327,8 +302,8 @@ def test_sheet_keeps_the_chrome_outside_its_panels(world):
             chrome[q.top:q.top + q.height, q.left:q.left + q.width]).all()         # panel 0 not drawn
 
 
-def test_legend_and_colour_bar_are_in_the_side_strip(world):
-    grid, part = world
+def test_legend_and_colour_bar_are_in_the_side_strip(speck_world):
+    grid, part = speck_world
     x, _ = np.meshgrid(*grid.cell_centres())
     with_bar = frames.FrameRenderer(grid, 3, density=x - x.min() + 1)
     without = frames.FrameRenderer(grid, 3)
@@ -346,8 +321,8 @@ def test_legend_and_colour_bar_are_in_the_side_strip(world):
         "robot (number)", "goal (centroid)", "unreachable", "obstacle"]
 
 
-def test_dropped_components_get_their_own_shade(world):
-    grid, part = world
+def test_dropped_components_get_their_own_shade(speck_world):
+    grid, part = speck_world
     dropped = np.zeros(grid.shape, bool)
     dropped[5:18, 12:15] = True           # the wall, as if it had been free and was cut off
     r = bare(grid, 3, pixels_per_cell=1, view=full_view(grid), dropped=dropped)
@@ -356,8 +331,8 @@ def test_dropped_components_get_their_own_shade(world):
     assert (pixels[~grid.free & ~dropped] == render.OBSTACLE_RGB).all()
 
 
-def test_long_titles_are_cut_to_fit(world):
-    grid, part = world
+def test_long_titles_are_cut_to_fit(speck_world):
+    grid, part = speck_world
     r = frames.FrameRenderer(grid, 3, pixels_per_cell=2, panels=2)
     sheet = r.blank()
     p, q = r.panels
@@ -367,8 +342,8 @@ def test_long_titles_are_cut_to_fit(world):
     assert (sheet[p.title_top:p.top - 1, p.left:p.left + p.width] != 255).any()     # and a title is there
 
 
-def test_robot_scale_sizes_each_dot(world):
-    grid, part = world
+def test_robot_scale_sizes_each_dot(speck_world):
+    grid, part = speck_world
     positions = grid.cell_to_world([[3, 4], [19, 8]])
     r = bare(grid, 2, pixels_per_cell=8, view=full_view(grid), numbers=False, robot_scale=[1.0, 2.0])
     ground = r.draw(part.labels, colours=COLOURS)
@@ -379,8 +354,8 @@ def test_robot_scale_sizes_each_dot(world):
         bare(grid, 2, robot_scale=[1.0, -1.0])
 
 
-def test_set_density_redraws_the_heat_on_the_same_scale(world):
-    grid, part = world
+def test_set_density_redraws_the_heat_on_the_same_scale(speck_world):
+    grid, part = speck_world
     x, y = np.meshgrid(*grid.cell_centres())
     first = np.exp(-((x + 2) ** 2 + (y - 3) ** 2))
     r = bare(grid, 3, pixels_per_cell=1, view=full_view(grid), density=first)

@@ -8,33 +8,7 @@ from PIL import Image
 import gridcov
 from gridcov import GridMap, encode, render
 
-
-@pytest.fixture(scope="module")
-def world():
-    """A 23 x 37 map with an obstacle, a free speck no site can reach, an odd origin and
-    resolution, and a partition of it by three sites."""
-    free = np.ones((23, 37), bool)
-    free[5:18, 12:15] = False
-    free[0:4, 30:37] = False
-    free[1:3, 32:35] = True           # a speck inside the obstacle: unreachable
-    grid = GridMap(free, 0.25, (-3.0, 1.5))
-    sites = grid.cell_to_world([[2, 2], [20, 5], [10, 30]])
-    return grid, gridcov.geodesic_voronoi(grid, sites)
-
-
-def lookup(free, labels, colors):
-    """The expected picture, one cell at a time."""
-    h, w = labels.shape
-    out = np.zeros((h, w, 3), np.uint8)
-    for r in range(h):
-        for c in range(w):
-            if not free[r, c]:
-                out[r, c] = render.OBSTACLE_RGB
-            elif labels[r, c] < 0:
-                out[r, c] = render.UNREACHABLE_RGB
-            else:
-                out[r, c] = colors[labels[r, c]]
-    return out
+from conftest import cell_lookup
 
 
 def test_cell_colors_are_distinct_and_stable():
@@ -46,10 +20,10 @@ def test_cell_colors_are_distinct_and_stable():
     assert not any((colors == d).all(axis=1).any() for d in dark)
 
 
-def test_label_image_is_the_cell_lookup(world):
-    grid, part = world
+def test_label_image_is_the_cell_lookup(speck_world):
+    grid, part = speck_world
     assert part.unreachable_cells == 6
-    expected = lookup(grid.free, part.labels, render.cell_colors(3))
+    expected = cell_lookup(grid.free, part.labels, render.cell_colors(3))
     np.testing.assert_array_equal(render.label_image(grid.free, part.labels), expected)
 
 
@@ -335,10 +309,10 @@ def test_gif_stores_unchanged_pixels_in_a_box_as_transparent(tmp_path):
     assert sizes[1] < 1.05 * sizes[0]
 
 
-def test_partition_figure_has_axes_in_metres_a_legend_and_the_cells(world):
+def test_partition_figure_has_axes_in_metres_a_legend_and_the_cells(speck_world):
     from matplotlib.figure import Figure
 
-    grid, part = world
+    grid, part = speck_world
     fig = render.partition_figure(part)
     assert isinstance(fig, Figure)
     ax = fig.axes[0]

@@ -112,3 +112,10 @@ def cell_lookup(free, labels, colors) -> np.ndarray:
             else:
                 out[r, c] = colors[labels[r, c]]
     return out
+
+
+def same_run(a, b):
+    """Two coverage runs equal to the bit: positions, costs and how and when they stopped."""
+    assert a.positions.tobytes() == b.positions.tobytes()
+    assert a.costs.tobytes() == b.costs.tobytes()
+    assert a.stop_reason == b.stop_reason and a.converged_step == b.converged_step and a.cycle == b.cycle

@@ -9,19 +9,13 @@ import pytest
 import gridcov
 from gridcov import Coverage, InputError, lloyd
 
-from conftest import MAPS
+from conftest import MAPS, same_run
 from naive import polyline_is_free
 
 
 @pytest.fixture(scope="module")
 def office():
     return gridcov.synthetic.office(resolution=0.1)
-
-
-def same_run(a, b):
-    assert a.positions.tobytes() == b.positions.tobytes()
-    assert a.costs.tobytes() == b.costs.tobytes()
-    assert a.stop_reason == b.stop_reason and a.converged_step == b.converged_step
 
 
 def test_each_robot_keeps_to_its_own_top_speed(office):

@@ -10,16 +10,12 @@ import gridcov
 from gridcov import Coverage, DensityError, InputError, lloyd
 from gridcov.moving import DensityFrames, DensityFunction, MovingGaussians
 
+from conftest import same_run
+
 
 @pytest.fixture(scope="module")
 def office():
     return gridcov.synthetic.office(resolution=0.1)
-
-
-def same_run(a, b):
-    assert a.positions.tobytes() == b.positions.tobytes()
-    assert a.costs.tobytes() == b.costs.tobytes()
-    assert a.stop_reason == b.stop_reason and a.converged_step == b.converged_step and a.cycle == b.cycle
 
 
 def gaussian(office, means, sigma=2.0):

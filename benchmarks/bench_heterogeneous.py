@@ -36,6 +36,8 @@ sys.path.insert(0, str(ROOT))
 import gridcov  # noqa: E402
 from gridcov._atomic import write_text  # noqa: E402
 
+from benchmarks.suite import interleaved  # noqa: E402
+
 
 def load_note() -> str:
     one, five, _ = os.getloadavg()
@@ -43,16 +45,11 @@ def load_note() -> str:
 
 
 def timed(funcs: dict, repeats: int) -> dict:
-    """Median seconds of each function, interleaved round by round, after a warm-up."""
+    """Median seconds of each function, interleaved round by round, after a warm-up (the
+    suite's rounds, without its waiting for an idle machine)."""
     for f in funcs.values():
         f()
-    times = {k: [] for k in funcs}
-    for _ in range(repeats):
-        for k, f in funcs.items():
-            t = time.perf_counter()
-            f()
-            times[k].append(time.perf_counter() - t)
-    return {k: float(np.median(v)) for k, v in times.items()}
+    return {k: float(np.median(v)) for k, v in interleaved(funcs, repeats).items()}
 
 
 def building_maps(quick: bool) -> dict:

@@ -93,21 +93,23 @@ def measured(work, *, wait: bool = True):
     return min(takes, key=lambda take: take[1].others_cores or 0.0)
 
 
+def interleaved(funcs: dict, repeats: int) -> dict:
+    """The seconds of ``repeats`` calls of each function, interleaved round by round (so
+    that a burst of load elsewhere hits all of them alike): {key: [seconds, ...]}."""
+    times = {k: [] for k in funcs}
+    for _ in range(repeats):
+        for k, f in funcs.items():
+            t = time.perf_counter()
+            f()
+            times[k].append(time.perf_counter() - t)
+    return times
+
+
 def timed(funcs: dict, repeats: int) -> Timing:
     """Each function ``repeats`` times, interleaved round by round after a warm-up."""
     for f in funcs.values():
         f()
-
-    def rounds():
-        times = {k: [] for k in funcs}
-        for _ in range(repeats):
-            for k, f in funcs.items():
-                t = time.perf_counter()
-                f()
-                times[k].append(time.perf_counter() - t)
-        return times
-
-    times, load = measured(rounds)
+    times, load = measured(lambda: interleaved(funcs, repeats))
     return Timing({k: float(np.min(v)) for k, v in times.items()},
                   {k: float(np.median(v)) for k, v in times.items()}, load, worker_count())
 

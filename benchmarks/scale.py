@@ -33,6 +33,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def sweep_file(folder: Path, seeds: int) -> Path:
+    """The issue's sweep (2 maps x 5 robot counts x 2 starts x 2 methods x ``seeds``
+    seeds: 10^6 tasks at 25 000 seeds), written to ``folder``/million.toml; the test of
+    its dry run writes it here too."""
     path = folder / "million.toml"
     path.write_text(f"""
 [motion]

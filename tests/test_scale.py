@@ -5,6 +5,8 @@ that makes them cheap: how many scenarios a dry run builds, that ids computed wi
 building equal the built tasks' ids, what a checkpoint writes.
 """
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,11 @@ from gridcov import sweep as sweeps
 from gridcov.errors import GridcovWarning
 from gridcov.scenario import ScenarioError
 
-from conftest import MAPS
+from conftest import MAPS, ROOT
+
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.scale import sweep_file  # noqa: E402
 
 U, MAZE = MAPS / "u_passage.yaml", MAPS / "maze.yaml"
 
@@ -94,18 +100,7 @@ def test_a_million_task_dry_run_builds_a_handful_of_scenarios(tmp_path, monkeypa
     """The issue's reproduction: a dry run of 10^6 tasks built every scenario (2.1 GB)."""
     from gridcov.cli import main
 
-    seeds = ", ".join(map(str, range(25_000)))
-    path = write(tmp_path, f"""
-[motion]
-iterations = 50
-[sweep]
-dir = "out"
-maps = ["{U}", "{MAZE}"]
-robots = [4, 8, 16, 32, 64]
-starts = ["random", "kmeans++"]
-methods = ["dijkstra", "fmm"]
-seeds = [{seeds}]
-""")
+    path = sweep_file(tmp_path, 25_000)      # what benchmarks/scale.py measures
     built = []
     real = scenarios.Scenario.from_dict.__func__
 

@@ -32,7 +32,8 @@ sys.path.insert(0, str(ROOT))
 
 import gridcov  # noqa: E402
 from gridcov import distributed  # noqa: E402
-from gridcov._atomic import write_text  # noqa: E402
+
+from benchmarks.report import run_sections  # noqa: E402
 
 
 def _central_step_median(grid, start, steps, **kw):
@@ -198,17 +199,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.out and args.out.exists():
         parser.error(f"--out: {args.out} exists; remove it or choose another path")
-    report = ["# Distributed coverage benchmark", ""]
-    print("\n".join(report))
-    for name in args.only or SECTIONS:
-        t0 = time.perf_counter()
-        lines = []
-        SECTIONS[name](lines)
-        print("\n".join(lines), flush=True)
-        print(f"[{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr)
-        report += lines
-    if args.out:
-        write_text(args.out, "\n".join(report) + "\n")
+    run_sections("# Distributed coverage benchmark", args.only or SECTIONS, lambda name, lines: SECTIONS[name](lines),
+                 args.out)
     return 0
 
 

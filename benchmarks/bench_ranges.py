@@ -40,8 +40,9 @@ sys.path.insert(0, str(ROOT))
 
 import gridcov  # noqa: E402
 from gridcov import distributed  # noqa: E402
-from gridcov._atomic import write_text  # noqa: E402
 from gridcov.ranges import exact_range  # noqa: E402
+
+from benchmarks.report import run_sections  # noqa: E402
 
 MAPS = ROOT / "maps"
 WILLOW = MAPS / "ros" / "willow_2010" / "willow-2010-02-18-0.10.yaml"
@@ -295,22 +296,16 @@ def main(argv=None):
             sweep_kw[key] = tuple(entry for entry in table if entry[0] in names)
     if args.out and args.out.exists():
         parser.error(f"--out: {args.out} exists; remove it or choose another path")
-    report = ["# Range-limited cells, relay and the detection objective", ""]
-    print("\n".join(report))
-    for name in args.only or SECTIONS:
-        t0 = time.perf_counter()
-        lines = []
+
+    def run(name, lines):
         if name == "sweep":
             sweep(lines, plot=args.plot, **sweep_kw)
         elif name == "detection":
             detection_table(lines, falloffs=tuple(args.falloffs.split(",")))
         else:
             SECTIONS[name](lines)
-        print("\n".join(lines), flush=True)
-        print(f"[{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr)
-        report += lines
-    if args.out:
-        write_text(args.out, "\n".join(report) + "\n")
+
+    run_sections("# Range-limited cells, relay and the detection objective", args.only or SECTIONS, run, args.out)
     return 0
 
 

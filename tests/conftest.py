@@ -119,3 +119,12 @@ def same_run(a, b):
     assert a.positions.tobytes() == b.positions.tobytes()
     assert a.costs.tobytes() == b.costs.tobytes()
     assert a.stop_reason == b.stop_reason and a.converged_step == b.converged_step and a.cycle == b.cycle
+
+
+def interrupt_at(done, event: str = "step"):
+    """A run's progress hook that presses Ctrl-C (raises KeyboardInterrupt) when progress
+    ``event`` reaches ``done``."""
+    def hook(ev, n, total, detail):
+        if ev == event and n == done:
+            raise KeyboardInterrupt
+    return hook

@@ -12,7 +12,7 @@ import gridcov
 from gridcov import InputError, Sensing, detection, distributed, geodesic_voronoi, synthetic, windows
 from gridcov._kernels import detection as kernel
 
-from conftest import MAPS
+from conftest import MAPS, interrupt_at
 
 
 def ascent(grid, sensing, positions, me, phi):
@@ -253,12 +253,8 @@ def test_a_detection_run_interrupted_in_its_ascent_resumes_exactly(tmp_path):
     switch = full.coverage.stage_steps[0]
     assert full.coverage.steps > switch + 2
 
-    def hook(event, done, total, detail):
-        if event == "step" and done == switch + 2:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted):
-        run_scenario(s, tmp_path / "cut", progress=hook)
+        run_scenario(s, tmp_path / "cut", progress=interrupt_at(switch + 2))
     resumed = resume_run(tmp_path / "cut")
     np.testing.assert_array_equal(resumed.coverage.positions, full.coverage.positions)
     np.testing.assert_array_equal(resumed.coverage.detection, full.coverage.detection)

@@ -11,7 +11,7 @@ from gridcov.deployment import Drive, drive, plan_deployment
 from gridcov.runner import RunInterrupted, resume_run, run_scenario
 from gridcov.scenario import Scenario
 
-from conftest import shown_colours
+from conftest import interrupt_at, shown_colours
 from naive import polyline_is_free
 from worlds import u_world
 
@@ -53,12 +53,8 @@ def test_deploy_run_resumes_exactly(deployed, tmp_path):
     scenario = Scenario.for_map(path, robots={"count": 12, "start": "corner"},
                                 motion={"max_speed": 0.5}, deploy={}, output={"animation": False})
 
-    def hook(event, done, total, detail):
-        if event == "step" and done == 3:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted):
-        run_scenario(scenario, tmp_path / "r", progress=hook)
+        run_scenario(scenario, tmp_path / "r", progress=interrupt_at(3))
     resumed = resume_run(tmp_path / "r")
     np.testing.assert_array_equal(resumed.coverage.positions, np.load(out / "trajectory" / "positions.npy"))
 

@@ -18,7 +18,7 @@ from gridcov import OutputExistsError, render
 from gridcov.runner import ResumeError, RunInterrupted, read_run, render_run, resume_run, run_scenario
 from gridcov.scenario import Scenario
 
-from conftest import ROOT, below_title, picture, shown_colours
+from conftest import ROOT, below_title, interrupt_at, picture, shown_colours
 from worlds import u_world
 
 
@@ -148,12 +148,8 @@ def test_interrupted_run_keeps_its_steps_and_resumes_exactly(finished, tmp_path,
     scenario, full = finished
     out = tmp_path / "run"
 
-    def hook(event, done, total, detail):
-        if event == "step" and done == stop_after:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted) as info:
-        run_scenario(scenario, out, progress=hook)
+        run_scenario(scenario, out, progress=interrupt_at(stop_after))
     assert info.value.exit_code == 130 and info.value.step == stop_after
     assert f"after {stop_after} steps" in str(info.value) and "--resume" in str(info.value)
     summary = json.loads((out / "summary.json").read_text())
@@ -175,12 +171,8 @@ def test_interrupted_run_keeps_its_steps_and_resumes_exactly(finished, tmp_path,
 def test_interrupted_while_drawing_resumes_to_the_same_folder(finished, tmp_path):
     scenario, full = finished
 
-    def hook(event, done, total, detail):
-        if event == "render" and done == 0:        # after the last step, while the last pictures are drawn
-            raise KeyboardInterrupt
-
-    with pytest.raises(RunInterrupted):
-        run_scenario(scenario, tmp_path / "run", progress=hook)
+    with pytest.raises(RunInterrupted):      # after the last step, while the last pictures are drawn
+        run_scenario(scenario, tmp_path / "run", progress=interrupt_at(0, "render"))
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["status"] == "partial" and "drawing" in summary["note"]
     assert not (tmp_path / "run" / "animation.gif").exists() and no_temporary_files(tmp_path / "run")
@@ -329,12 +321,8 @@ def test_render_redraws_from_the_saved_data(finished, tmp_path):
 def test_render_draws_a_partial_run_as_far_as_it_got(finished, tmp_path):
     scenario, full = finished
 
-    def hook(event, done, total, detail):
-        if event == "step" and done == 3:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted):
-        run_scenario(scenario, tmp_path / "part", progress=hook)
+        run_scenario(scenario, tmp_path / "part", progress=interrupt_at(3))
     drawn = render_run(tmp_path / "part")
     assert "partition.png" in drawn["drawn"] and (tmp_path / "part" / "animation.gif").exists()
     with Image.open(tmp_path / "part" / "animation.gif") as im:

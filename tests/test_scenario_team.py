@@ -13,7 +13,7 @@ import gridcov
 from gridcov.runner import RunInterrupted, resume_run, run_scenario
 from gridcov.scenario import Scenario, ScenarioError, TeamSpec, load_scenario
 
-from conftest import MAPS
+from conftest import MAPS, interrupt_at
 
 OFFICE = MAPS / "office.yaml"
 
@@ -149,12 +149,8 @@ def test_gridcov_run_balances_a_team(balanced_run):
 def test_an_interrupted_balancing_run_resumes_exactly(balanced_run, tmp_path):
     scenario, full = balanced_run
 
-    def hook(event, done, total, detail):
-        if event == "step" and done == 4:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted):
-        run_scenario(scenario, tmp_path / "part", progress=hook)
+        run_scenario(scenario, tmp_path / "part", progress=interrupt_at(4))
     resumed = resume_run(tmp_path / "part")
     np.testing.assert_array_equal(resumed.coverage.positions, full.coverage.positions)
     np.testing.assert_array_equal(resumed.coverage.weights, full.coverage.weights)
@@ -180,12 +176,8 @@ def test_gridcov_run_with_density_frames(tmp_path):
         pass
     np.testing.assert_array_equal(result.coverage.positions, team.last_record.positions)
 
-    def hook(event, done, total, detail):
-        if event == "step" and done == 12:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted):
-        run_scenario(scenario, tmp_path / "part", progress=hook)
+        run_scenario(scenario, tmp_path / "part", progress=interrupt_at(12))
     np.testing.assert_array_equal(resume_run(tmp_path / "part").coverage.positions, result.coverage.positions)
 
 

@@ -19,7 +19,7 @@ from gridcov.cli import main
 from gridcov.errors import OutputExistsError
 from gridcov.runner import read_summary
 
-from conftest import MAPS, ROOT, shown_colours
+from conftest import MAPS, ROOT, interrupt_at, shown_colours
 from worlds import u_world
 
 distributed = pytest.importorskip("distributed")
@@ -485,12 +485,8 @@ def test_a_task_resumes_its_interrupted_run_folder(tmp_path, u_map):
     scenario = grid.tasks[0].scenario
     folder = tmp_path / "runs" / grid.tasks[0].id
 
-    def stop(event, done, total, detail):
-        if event == "step" and done == 5:
-            raise KeyboardInterrupt
-
     with pytest.raises(RunInterrupted):
-        run_scenario(scenario, folder, progress=stop)
+        run_scenario(scenario, folder, progress=interrupt_at(5))
     assert read_summary(folder)["status"] == "partial"
     row = sweeps.run_task(scenario, folder)
     summary = read_summary(folder)

@@ -128,3 +128,14 @@ def interrupt_at(done, event: str = "step"):
         if ev == event and n == done:
             raise KeyboardInterrupt
     return hook
+
+
+def run_cli(argv, capsys):
+    """``gridcov`` with ``argv`` (any values, made strings) in this process: its exit status
+    and what it printed (capsys's (out, err)); a traceback on stderr fails the test."""
+    from gridcov.cli import main
+
+    status = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    return status, captured

@@ -9,7 +9,7 @@ from PIL import Image
 import gridcov
 from gridcov.cli import main
 
-from conftest import MAPS, ROOT, below_title, picture, shown_colours
+from conftest import MAPS, ROOT, below_title, picture, run_cli, shown_colours
 from worlds import u_world
 
 
@@ -45,13 +45,6 @@ def test_errors_exit_2_with_one_line(capsys, argv, message):
 @pytest.fixture(scope="module")
 def u_map(tmp_path_factory):
     return u_world(tmp_path_factory.mktemp("maps"))
-
-
-def run_cli(argv, capsys):
-    status = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    assert "Traceback" not in captured.err
-    return status, captured
 
 
 def test_run_a_map_with_options(u_map, tmp_path, capsys):

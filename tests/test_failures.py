@@ -20,12 +20,11 @@ import numpy as np
 import pytest
 
 from gridcov import _atomic
-from gridcov.cli import main
 from gridcov.errors import OutputWriteError
 from gridcov.runner import RunInterrupted, read_summary, resume_run, run_scenario
 from gridcov.scenario import Scenario
 
-from conftest import ROOT
+from conftest import ROOT, run_cli
 from worlds import u_world
 
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -34,13 +33,6 @@ ENV = dict(os.environ, PYTHONPATH=str(ROOT))
 @pytest.fixture(scope="module")
 def u_map(tmp_path_factory):
     return u_world(tmp_path_factory.mktemp("maps"))
-
-
-def cli(argv, capsys):
-    status = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    assert "Traceback" not in captured.err
-    return status, captured.err
 
 
 # -- the atomic writer ------------------------------------------------------------------------
@@ -114,7 +106,7 @@ def test_a_full_disk_is_one_line_naming_the_path_and_what_was_kept_then_resume_f
     out = tmp_path / "run"
     argv = ["run", u_map, "--out", out, "--robots", 4, "--iterations", 12, "--no-animation", "-q"]
     fill_disk_at(monkeypatch, name)
-    status, err = cli(argv, capsys)
+    status, (_, err) = run_cli(argv, capsys)
     monkeypatch.undo()
     assert status == 1 and err.count("\n") == 1, err
     assert re.match(rf"gridcov run: error: {re.escape(str(out / name))}: cannot write( the map)? \(No space left "
@@ -122,10 +114,10 @@ def test_a_full_disk_is_one_line_naming_the_path_and_what_was_kept_then_resume_f
     assert f"gridcov run --resume --out {out}" in err
     assert read_summary(out)["status"] == "partial"
     assert not [p for p in out.iterdir() if p.name.startswith(".")]        # nothing half written
-    status, err = cli(["run", "--resume", "--out", out, "-q"], capsys)
+    status, (_, err) = run_cli(["run", "--resume", "--out", out, "-q"], capsys)
     assert status == 0, err
     clean = tmp_path / "clean"
-    assert cli(argv[:3] + [clean] + argv[4:], capsys)[0] == 0
+    assert run_cli(argv[:3] + [clean] + argv[4:], capsys)[0] == 0
     for data in ("positions.csv", "cost.csv"):
         assert (out / data).read_bytes() == (clean / data).read_bytes()
 
@@ -140,7 +132,7 @@ def test_a_read_only_folder_is_one_line_and_nothing_is_written(u_map, tmp_path, 
         return real_mkdir(self, *args, **kwargs)
 
     monkeypatch.setattr(pathlib.Path, "mkdir", read_only)
-    status, err = cli(["run", u_map, "--out", out, "--iterations", 2, "-q"], capsys)
+    status, (_, err) = run_cli(["run", u_map, "--out", out, "--iterations", 2, "-q"], capsys)
     assert status == 1 and err.strip() == f"gridcov run: error: {out}: cannot write (Read-only file system); " \
                                           f"nothing was written"
 
@@ -196,7 +188,7 @@ def test_a_real_full_disk_and_read_only_folder(u_map, tmp_path, options, reason)
 def test_zero_iterations_write_the_start_state_only(u_map, tmp_path, capsys):
     for extra in ([], ["--deploy"]):
         out = tmp_path / f"zero{len(extra)}"
-        status, err = cli(["run", u_map, "--out", out, "--robots", 4, "--iterations", 0, "-q", *extra], capsys)
+        status, (_, err) = run_cli(["run", u_map, "--out", out, "--robots", 4, "--iterations", 0, "-q", *extra], capsys)
         assert status == 0, err
         summary = read_summary(out)
         assert summary["status"] == "complete" and summary["steps"] == 0
@@ -218,7 +210,7 @@ def test_zero_iterations_resume(u_map, tmp_path, capsys):
     with pytest.raises(RunInterrupted):
         run_scenario(scenario, out, progress=stop_while_drawing)
     assert read_summary(out)["status"] == "partial"
-    status, err = cli(["run", "--resume", "--out", out, "-q"], capsys)
+    status, (_, err) = run_cli(["run", "--resume", "--out", out, "-q"], capsys)
     assert status == 0, err
     assert read_summary(out)["steps"] == 0 and (out / "animation.gif").exists()
     with pytest.raises(Exception, match="complete"):
@@ -232,7 +224,7 @@ def test_a_map_file_name_that_is_not_utf8_is_drawn_safely(u_map, tmp_path, capsy
     except (OSError, UnicodeError):
         pytest.skip("this file system refuses names that are not UTF-8")
     out = tmp_path / os.fsdecode(b"out\xfe")
-    status, err = cli(["run", tmp_path / f"{name}.pgm", "--out", out, "--robots", 3, "--iterations", 2,
+    status, (_, err) = run_cli(["run", tmp_path / f"{name}.pgm", "--out", out, "--robots", 3, "--iterations", 2,
                        "--snapshots", "1"], capsys)
     assert status == 0, err
     summary = read_summary(out)

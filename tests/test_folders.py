@@ -18,12 +18,11 @@ import numpy as np
 import pytest
 
 from gridcov._lock import LOCK_NAME, FolderLock
-from gridcov.cli import main
 from gridcov.errors import FolderBusyError, OutputExistsError, ResumeError
 from gridcov.runner import read_summary, resume_run, run_scenario
 from gridcov.scenario import Scenario
 
-from conftest import ROOT
+from conftest import ROOT, run_cli
 from worlds import u_world
 
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -37,13 +36,6 @@ def u_map(tmp_path_factory):
 def scenario(map_path, iterations=3, **sections):
     return Scenario.for_map(map_path, robots={"count": 4}, motion={"iterations": iterations},
                             output={"animation": False, **sections.pop("output", {})}, **sections)
-
-
-def cli(argv, capsys):
-    status = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    assert "Traceback" not in captured.err
-    return status, captured.err
 
 
 def files(folder):
@@ -63,7 +55,7 @@ def test_a_folder_with_a_foreign_summary_json_is_never_overwritten(u_map, tmp_pa
     (folder / "summary.json").write_text('{"my": 1}')
     (folder / "positions.csv").write_text("precious")
     before = snapshot(folder)
-    status, err = cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
+    status, (_, err) = run_cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
     assert status == 2 and "is not a gridcov run folder" in err and err.count("\n") == 1
     assert snapshot(folder) == before
 
@@ -82,9 +74,9 @@ def test_a_summary_that_gridcov_did_not_write_is_refused(u_map, tmp_path, forged
     (folder / ".hidden").write_text("precious")
     with pytest.raises(ResumeError, match="not a gridcov run summary"):
         read_summary(folder)
-    status, err = cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
+    status, (_, err) = run_cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
     assert status == 2 and "not a gridcov run folder" in err
-    status, err = cli(["run", "--resume", "--out", folder, "-q"], capsys)
+    status, (_, err) = run_cli(["run", "--resume", "--out", folder, "-q"], capsys)
     assert status == 2 and "not a gridcov run summary" in err
     assert (tmp_path / "victim.txt").read_text() == "precious" and (folder / ".hidden").read_text() == "precious"
 
@@ -113,7 +105,7 @@ def test_a_file_named_like_a_run_file_but_not_in_the_manifest_stops_the_overwrit
     (folder / "animation.gif").write_bytes(b"the user's GIF")
     (folder / "snapshot_t9s.png").write_bytes(b"the user's picture")
     before = snapshot(folder)
-    status, err = cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
+    status, (_, err) = run_cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
     assert status == 2 and "is not in the manifest of the run there" in err
     assert snapshot(folder) == before
 
@@ -204,13 +196,13 @@ def test_a_second_writer_is_refused_naming_the_holder_and_a_killed_holder_leaves
     proc = holder(folder)
     for argv in (["run", u_map, "--out", folder, "--overwrite"], ["run", "--resume", "--out", folder],
                  ["render", folder]):
-        status, err = cli([*argv, "-q"], capsys)
+        status, (_, err) = run_cli([*argv, "-q"], capsys)
         assert status == 2 and err.count("\n") == 1, err
         assert f"in use by gridcov run, process {proc.pid} on " in err
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     assert (folder / LOCK_NAME).exists()                       # the file stays, its lock died
-    status, err = cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
+    status, (_, err) = run_cli(["run", u_map, "--out", folder, "--overwrite", "-q", "--iterations", 2], capsys)
     assert status == 0, err
     assert not (folder / LOCK_NAME).exists()
 
@@ -261,7 +253,7 @@ def test_the_lock_is_exclusive_within_one_process_too(tmp_path):
 def test_a_dangling_symlink_as_out_is_one_line(u_map, tmp_path, capsys):
     link = tmp_path / "dl"
     link.symlink_to(tmp_path / "missing" / "x")
-    status, err = cli(["run", u_map, "--out", link, "-q", "--iterations", 1], capsys)
+    status, (_, err) = run_cli(["run", u_map, "--out", link, "-q", "--iterations", 1], capsys)
     assert status == 2 and err.count("\n") == 1
     assert f"{link}: a symbolic link to {tmp_path / 'missing' / 'x'}, which does not exist" in err
     with pytest.raises(OutputExistsError):

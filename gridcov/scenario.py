@@ -355,19 +355,26 @@ def _under(base: Path):
     return lambda value: (base / value).resolve() if not value.is_absolute() else value
 
 
-def load_scenario(path) -> Scenario:
-    """Read and validate a scenario TOML file; relative paths inside are relative to it."""
-    path = Path(path)
+def read_toml(path: Path, what: str) -> tuple[str, dict]:
+    """The text of a ``what`` TOML file (scenario, sweep) and the table it holds; a
+    one-line ScenarioError when it is missing, a folder, not text or not TOML."""
     if not path.exists():
-        raise ScenarioError(f"{path}: no such scenario file")
+        raise ScenarioError(f"{path}: no such {what} file")
     if path.is_dir():
-        raise ScenarioError(f"{path}: expected a scenario file, got a folder")
+        raise ScenarioError(f"{path}: expected a {what} file, got a folder")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+        return text, tomllib.loads(text)
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not a text file (expected TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario TOML file; relative paths inside are relative to it."""
+    path = Path(path)
+    _, data = read_toml(path, "scenario")
     scenario = Scenario.from_dict(data, source=str(path), base_dir=path.resolve().parent)
     if not scenario.name:
         scenario = dataclasses.replace(scenario, name=path.stem)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,17 +21,12 @@ from pathlib import Path
 from ..errors import GridcovError, GridcovWarning, describe
 from ..maps import load_map
 from ..scenario import PATH_KEYS, SCHEMA, TOP_LEVEL, Scenario, ScenarioError, boolean, check_key, check_value, \
-    load_scenario
+    load_scenario, read_toml
 from ..scenario import path as path_check
 from .grid import Axis, Task, TaskGrid, as_text, map_key
 
 #: Above this many tasks a sweep file warns (each task is a run and a row file).
 LARGE_GRID = 100_000
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 # [sweep] list key -> the scenario key each value sets and the result column that holds it;
 # the order is the grid's (seeds vary fastest), [sweep.vary] keys go before the seeds
@@ -146,17 +140,7 @@ class Sweep:
 def load_sweep(path) -> Sweep:
     """Read and validate a sweep TOML file; relative paths inside are relative to it."""
     path = Path(path)
-    if not path.exists():
-        raise ScenarioError(f"{path}: no such sweep file")
-    if path.is_dir():
-        raise ScenarioError(f"{path}: expected a sweep file, got a folder")
-    try:
-        text = path.read_text(encoding="utf-8")
-        data = tomllib.loads(text)
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a text file (expected TOML)") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    text, data = read_toml(path, "sweep")
     sweep = Sweep.from_dict(data, source=str(path), base_dir=path.resolve().parent, text=text)
     return sweep if sweep.name else dataclasses.replace(sweep, name=path.stem)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._kernels import reduce, team_sensing
+from ._kernels import reduce
 from ._parallel import map_chunks, row_chunks
 from ._validate import choice, positive_number, radii
 from .choices import FALLOFFS
@@ -74,14 +74,11 @@ class Sensing:
         return float(covered / total) if total > 0 else 0.0
 
     def _sums(self, partition: Partition, kind: int, scale) -> np.ndarray:
-        if not (self.per_robot or isinstance(scale, tuple)):
-            return _cost_sum(partition, kind, scale, self.radius)
-        self.check_team(partition.n_sites)
         n = partition.n_sites
+        if self.per_robot or isinstance(scale, tuple):
+            self.check_team(n)
         radii = np.broadcast_to(np.asarray(self.radius, np.float64), (n,)).copy()
         scales = np.broadcast_to(np.asarray(scale, np.float64), (n,)).copy()
-        if (radii == radii[0]).all() and (scales == scales[0]).all():
-            return _cost_sum(partition, kind, float(scales[0]), float(radii[0]))     # alike: the scalar sums
         return _cost_sum(partition, kind, scales, radii)
 
 
@@ -103,17 +100,15 @@ def check_partition(partition) -> None:
         raise InputError(f"partition: expected a gridcov.Partition, got {describe(partition)}")
 
 
-def _cost_sum(partition: Partition, kind: int, scale, radius) -> np.ndarray:
-    """Per site sums of phi * f(d); ``scale`` and ``radius`` one number, or (N,) arrays."""
+def _cost_sum(partition: Partition, kind: int, scales: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Per site sums of phi * f(d), site k with its own ``scales[k]`` and ``radii[k]``."""
     h, w = partition.grid.shape
     n = partition.n_sites
-    per_site = isinstance(radius, np.ndarray)
 
     def chunk(start, stop):
         sums = np.zeros(n)
-        args = (partition.flat_labels, partition.flat_distance, partition.density, partition.padded_width,
-                start, stop, kind, scale, radius, sums)
-        (team_sensing.accumulate_team_cost if per_site else reduce.accumulate_cost)(*args)
+        reduce.accumulate_cost(partition.flat_labels, partition.flat_distance, partition.density,
+                               partition.padded_width, start, stop, kind, scales, radii, sums)
         return sums
 
     return np.sum(map_chunks(chunk, row_chunks(h), len(partition.flat_labels)), axis=0)

@@ -127,10 +127,10 @@ def accumulate_gradient(labels, dist, density, waypoint, site_rc, pw, row_start,
 
 
 @nb.njit(cache=True, nogil=True)
-def accumulate_cost(labels, dist, density, pw, row_start, row_stop, kind, scale, radius, sums):
-    """Per site: sum of phi * f(d) with f chosen by ``kind``:
-    0 d^2; 1 exp(-d / scale) inside ``radius``; 2 max(0, 1 - d / radius);
-    3 the indicator d <= radius (covered mass)."""
+def accumulate_cost(labels, dist, density, pw, row_start, row_stop, kind, scales, radii, sums):
+    """Per site k: sum of phi * f(d) with f chosen by ``kind``, with site k's own
+    ``scales[k]`` and ``radii[k]``: 0 d^2; 1 exp(-d / scale) inside ``radius``;
+    2 max(0, 1 - d / radius); 3 the indicator d <= radius (covered mass)."""
     w = density.shape[1]
     for r in range(row_start, row_stop):
         base = (r + 1) * pw + 1
@@ -140,10 +140,11 @@ def accumulate_cost(labels, dist, density, pw, row_start, row_stop, kind, scale,
             if k < 0:
                 continue
             d = dist[i]
+            radius = radii[k]
             if kind == 0:
                 f = d * d
             elif kind == 1:
-                f = np.exp(-d / scale) if d <= radius else 0.0
+                f = np.exp(-d / scales[k]) if d <= radius else 0.0
             elif kind == 2:
                 f = 1.0 - d / radius if d < radius else 0.0
             else:

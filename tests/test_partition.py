@@ -397,6 +397,59 @@ def test_two_core_split_equals_one_core(seed, where, n, share):
     np.testing.assert_array_equal(one.distance, two.distance)
 
 
+def _queue_state(free, cells, limit, capacity):
+    """Fixed-point (dist, labels) of a fresh dijkstra.grow from ``cells``, its buckets
+    first ``capacity`` entries long."""
+    from gridcov._kernels import common, dijkstra
+
+    h, w = free.shape
+    shift = dijkstra.fixed_point_shift(int(free.sum()))
+    dist = np.empty((h + 2) * (w + 2), dtype=np.int64)
+    labels = np.empty(len(dist), dtype=np.int32)
+    dijkstra.init_padded(free, dist, labels, 0, h + 2)
+    placed = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w),
+                                  np.arange(len(cells), dtype=np.int32))
+    dijkstra.run_queue(dist, labels, w + 2, shift, placed, np.zeros(len(placed), dtype=np.int64), False,
+                       np.zeros((2, 1)), np.zeros((1, 2)), False, capacity=capacity, limit=limit)
+    return dist, labels
+
+
+@settings(max_examples=60, deadline=None)
+@given(map_and_sites(max_side=40, max_sites=12), st.sampled_from([None, 0.9, 3.5]))
+def test_queue_resumes_where_its_buckets_filled(case, radius):
+    """With buckets of one entry the queue stops and is resumed after nearly every pop
+    (its two live bucket lengths saved and restored): the same bits as with room to
+    spare, with a cutoff too."""
+    from gridcov._kernels import dijkstra
+
+    free, cells, _ = case
+    shift = dijkstra.fixed_point_shift(int(free.sum()))
+    limit = dijkstra.UNREACHED if radius is None else dijkstra.cutoff(radius, 1.0, shift)
+    roomy, cramped = _queue_state(free, cells, limit, 4096), _queue_state(free, cells, limit, 1)
+    np.testing.assert_array_equal(roomy[0], cramped[0])
+    np.testing.assert_array_equal(roomy[1], cramped[1])
+
+
+@pytest.mark.parametrize("free, cells", [
+    # (1, 2) is 2 orthogonal steps from site 1 (the diagonal would cut the obstacle's
+    # corner) and from site 2
+    ([[1, 1, 1, 1], [1, 1, 1, 0]], [[0, 0], [0, 3], [1, 0]]),
+    # a tie met by a diagonal step
+    ([[1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 0]], [[0, 0], [4, 1], [0, 1]]),
+])
+def test_tie_reached_first_from_the_higher_index(free, cells):
+    """A cell as far from two sites along paths of equal step counts, reached first from
+    the higher index: the tie rule must still give it the lower one, as scipy's per-site
+    distances say (cases found by search: in most maps the queue meets the lower index
+    first, so random maps rarely test the rule)."""
+    free, cells = np.array(free, bool), np.array(cells)
+    grid = GridMap(free, resolution=1.0)
+    part = geodesic_voronoi(grid, grid.cell_to_world(cells))
+    _, best, labels, _ = oracle(free, cells, 1.0)
+    np.testing.assert_allclose(part.distance, best, rtol=1e-12)
+    np.testing.assert_array_equal(part.labels, labels)
+
+
 def test_split_learns_toward_equal_halves():
     """After a split the map remembers a share of free cells for the top half that moves
     toward equal times; the cut follows it (and the result never depends on it)."""

@@ -69,3 +69,13 @@ SPLIT_MIN_CELLS = 1 << 18
 #: exceed this many times the free cells. Measured on a 1024 x 1024 office, 16 to 256
 #: robots, two cores: past it the fresh partition is faster. Results do not depend on it.
 INCREMENTAL_MAX_WORK = 1.35
+
+#: After an incremental update the published arrays and the moments are redone on the
+#: boxes that changed (one core) unless that work, counted as the stale cells plus
+#: MOMENTS_BOX_COST per cell of the changed labels' boxes, exceeds PUBLISH_WHOLE_CELLS
+#: times the map's cells: then one pass over the map (all cores) converts and sums.
+#: Measured on Intel (a sparse map: 27 % free) and office 1024 x 1024, 64 robots:
+#: 0.43 ns per stale cell, 2 ns per box cell, 0.8-1.2 ns per map cell on two cores or
+#: one. Results do not depend on them.
+MOMENTS_BOX_COST = 4.5
+PUBLISH_WHOLE_CELLS = 2.0

@@ -28,7 +28,10 @@ moments (area, mass, centroids, cost, boxes) of those labels and of the moved ro
 summed again over their boxes alone, chunk by chunk in the order a fresh computation
 uses, so they are its bits; the other labels keep theirs. The published arrays (labels,
 metres) come from a buffer no partition or view holds any more, brought up to date on
-the boxes changed since it was written; a new buffer only when every one is held.
+the boxes changed since it was written; a new buffer only when every one is held. When
+those boxes cost more than the map (most robots moved), and after a fresh partition, one
+pass over the map on both cores writes the buffer and sums every label's moments at
+once; cells outside each row's span of free cells never change and are never visited.
 """
 
 from __future__ import annotations
@@ -40,11 +43,16 @@ import numpy as np
 from . import config
 from ._kernels import common, dijkstra, incremental, reduce
 from ._parallel import map_chunks, map_tasks, worker_count
+from .moments import aligned_row_chunks, combined
 from ._validate import readonly
 from .density import as_density
 from .grid import GridMap
 from .partition import Partition, dijkstra_state
 from .sites import prepare_sites
+
+
+#: Holes per cell of a moved robot's old cell assumed before an update measured them.
+HOLES_PER_CELL_GUESS = 0.25
 
 
 class IncrementalPartition:
@@ -65,8 +73,12 @@ class IncrementalPartition:
         self._shift = None
         self._last: Partition | None = None
         self._marks = None
-        self._holes_per_cell = 0.0  # of a moved robot's old cell, in the last update
+        # holes per cell of a moved robot's old cell in the last update; before one, what
+        # the first steps from a random start give (0.15-0.5 for 256-16 robots)
+        self._holes_per_cell = HOLES_PER_CELL_GUESS
         self._buffers = []          # published flat arrays, and the boxes changed since
+        self._spans = _free_spans(grid.free)
+        self._chunks = _chunk_runs(self._spans, grid.shape[0])
         self.last_update: dict = {}
 
     def update(self, sites, *, snap: bool = False) -> Partition:
@@ -95,17 +107,15 @@ class IncrementalPartition:
         if self._marks is None or len(self._marks) < len(groups):
             self._marks = [np.zeros(self._dist.shape[0], dtype=np.uint8) for _ in groups]
 
-        def refill(task):
-            group, marks = task
-            # room for every cell of the group's boxes grown by one
-            grown = (boxes[group, 1] - boxes[group, 0] + 3) * (boxes[group, 3] - boxes[group, 2] + 3)
-            room = min(self._dist.shape[0], int(grown[boxes[group, 1] >= 0].sum()))
-            listed = np.empty(room, dtype=np.int64)
-            holes, n = incremental.refill(self._dist, self._labels, pw, self._shift, boxes, group, cells,
-                                          marks, listed)
-            return holes, listed[:n]
-
-        results = map_tasks(refill, zip(groups, self._marks))
+        # room for every cell of a group's boxes grown by one; allocated here, so that a
+        # worker thread only calls the kernel (no wait for the interpreter in between)
+        grown = (boxes[:, 1] - boxes[:, 0] + 3) * (boxes[:, 3] - boxes[:, 2] + 3)
+        rooms = [np.empty(min(self._dist.shape[0], int(grown[group & (boxes[:, 1] >= 0)].sum())), dtype=np.int64)
+                 for group in groups]
+        results = map_tasks(lambda task: incremental.refill(self._dist, self._labels, pw, self._shift, boxes,
+                                                            task[0], cells, task[1], task[2]),
+                            zip(groups, self._marks, rooms))
+        listed = [room[:n] for room, (_, n) in zip(rooms, results)]
         holes = sum(r[0] for r in results)
         new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
         taken = self._labels[new_sites]      # a site on a cell another label held: it changes too
@@ -114,7 +124,7 @@ class IncrementalPartition:
                 self._dist[s] = 0
                 self._labels[s] = k
         # a cell both threads list is harmless: a second seed pops and lowers nothing
-        found = np.concatenate([r[1] for r in results] + [new_sites])
+        found = np.concatenate(listed + [new_sites])
         found = found[self._labels[found] >= 0]   # listed, then made a hole
         n = len(found)
         seeds = np.empty(n, dtype=np.int64)
@@ -132,7 +142,6 @@ class IncrementalPartition:
         affected[taken[taken >= 0]] = 1
         changed = np.flatnonzero(moved | (affected > 0))
         regions = self._regions(last, changed, moved, cells, gained)
-        moments = self._moments_of(last, changed, regions)
         self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
                             "seeds": int(n), "labels_redone": len(changed)}
         # the cells that changed: all of a moved robot's (its distances), and those the queue
@@ -141,7 +150,7 @@ class IncrementalPartition:
         given = gained[changed]
         given = np.where(given == top, top, given - 1)
         boxes = np.where(moved[changed][:, None], regions, given)
-        return self._publish(pts, cells, snapped, changed=boxes[boxes[:, 1] >= 0], moments=moments)
+        return self._publish(pts, cells, snapped, changed=boxes[boxes[:, 1] >= 0], redo=(changed, regions))
 
     @staticmethod
     def _regions(last: Partition, changed, moved, cells, gained) -> np.ndarray:
@@ -162,17 +171,15 @@ class IncrementalPartition:
         regions[here, 3] = np.maximum(regions[here, 3], site[:, 1])
         return regions
 
-    def _moments_of(self, last: Partition, changed, regions):
+    def _moments_of(self, changed, regions):
         """The new partition's moments: the last ones, with the changed labels' rows redone
         over their regions alone, bit for bit what a fresh computation gives (see
         reduce.label_moments)."""
         grid = self.grid
-        if _area(regions) > grid.shape[0] * grid.shape[1]:
-            return None      # one pass over the map (on both cores) costs less
-        sums, boxes = (a.copy() for a in last.moments_and_boxes)
+        sums, boxes = (a.copy() for a in self._last.moments_and_boxes)
         reduce.label_moments(self._labels, self._dist, grid.resolution / 2.0 ** self._shift, self.density,
                              grid.shape[1] + 2, max(1, int(config.REDUCTION_CHUNK_ROWS)),
-                             changed.astype(np.int64), regions, sums, boxes)
+                             changed.astype(np.int64), regions, self._spans, sums, boxes)
         return sums, boxes
 
     def _fresh(self, pts, cells, snapped, moved: int) -> Partition:
@@ -181,11 +188,13 @@ class IncrementalPartition:
         return self._publish(pts, cells, snapped)
 
     def _publish(self, pts, cells, snapped, reuse: Partition | None = None, changed=None,
-                 moments=None) -> Partition:
+                 redo=None) -> Partition:
         """The new Partition. Its flat arrays: the last partition's when nothing moved;
         else a buffer no one holds any more (that of a partition two updates back, say),
         brought up to date on the boxes ``changed`` since it was written (all of it after
-        a fresh partition); else new ones."""
+        a fresh partition); else new ones. Its moments: the last ones with the labels and
+        regions of ``redo`` summed again, or (after a fresh partition, or when the boxes
+        to redo cost more than the map) summed over the map while it is converted."""
         if reuse is not None:
             labels, dist = reuse.flat_labels, reuse.flat_distance
             moments = reuse.moments_and_boxes
@@ -193,7 +202,8 @@ class IncrementalPartition:
             for held in self._buffers:
                 if held["stale"] is not None:
                     held["stale"] = None if changed is None else held["stale"] + [changed]
-            labels, dist = self._recycled_buffers()
+            labels, dist, stale = self._recycled_buffers()
+            moments = self._bring_up_to_date(labels, dist, stale, redo, len(cells))
             readonly(labels)
             readonly(dist)
             self._buffers.append({"labels": labels, "dist": dist, "stale": []})
@@ -204,8 +214,8 @@ class IncrementalPartition:
         return part
 
     def _recycled_buffers(self):
-        """(labels, dist) equal to the current state: a held pair no partition or view
-        uses any more, updated where it is stale, or a new pair converted whole."""
+        """(labels, dist, stale): a held pair no partition or view uses any more and the
+        boxes where it differs from the current state (None: all of it), or a new pair."""
         for i, held in enumerate(self._buffers):
             # references: the dict and getrefcount's argument; a Partition or a view adds one
             if sys.getrefcount(held["labels"]) > 2 or sys.getrefcount(held["dist"]) > 2:
@@ -215,22 +225,37 @@ class IncrementalPartition:
             labels.flags.writeable = True
             dist.flags.writeable = True
             stale = held["stale"]
-            if stale is None or (stale and _area(np.concatenate(stale)) > len(dist)):
-                self._to_metres_whole(labels, dist)
-            elif stale:
-                incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
-                                         labels, self.grid.shape[1] + 2, np.concatenate(stale))
-            return labels, dist
-        labels = np.empty_like(self._labels)
-        dist = np.empty(self._dist.shape[0])
-        self._to_metres_whole(labels, dist)
-        return labels, dist
+            return labels, dist, (None if stale is None else
+                                  np.concatenate(stale) if stale else np.empty((0, 4), dtype=np.int64))
+        # outside the free spans cells are -1 and inf for good: written once, here
+        return np.full_like(self._labels, -1), np.full(self._dist.shape[0], np.inf), None
 
-    def _to_metres_whole(self, labels, dist):
-        half = len(dist) // 2
-        map_chunks(lambda a, b: incremental.to_metres(self._dist, self._labels, self.grid.resolution,
-                                                      self._shift, dist, labels, a, b),
-                   [(0, half), (half, len(dist))], len(dist))
+    def _bring_up_to_date(self, labels, dist, stale, redo, n_sites: int):
+        """Make ``labels``, ``dist`` the current state's (in metres) where ``stale`` says
+        they differ, and return the new moments (see :meth:`_publish`)."""
+        h, w = self.grid.shape
+        if stale is not None and redo is not None:
+            # box kernels run on one core, the whole pass on all (chunks of rows)
+            work = _area(stale) + config.MOMENTS_BOX_COST * _area(redo[1])
+            if work <= config.PUBLISH_WHOLE_CELLS * h * w:
+                if len(stale):
+                    incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
+                                             labels, w + 2, stale, self._spans)
+                return self._moments_of(*redo)
+        # the moments' row chunks (fixed, for the bits), in two runs of about equal free
+        # cells when two cores are there: one kernel call on each thread
+        edges, split = self._chunks
+        n_chunks = len(edges) - 1
+        sums = np.zeros((n_chunks, n_sites, reduce.N_MOMENTS))
+        bbox = np.empty((n_chunks, n_sites, 4), dtype=np.int64)
+        bbox[:, :, 0::2] = np.iinfo(np.int64).max
+        bbox[:, :, 1::2] = -1
+        runs = [(0, split), (split, n_chunks)] if worker_count() >= 2 and 0 < split < n_chunks else [(0, n_chunks)]
+        scale = self.grid.resolution / 2.0 ** self._shift
+        map_tasks(lambda run: incremental.publish_chunks(self._dist, self._labels, scale, self.density, w + 2,
+                                                         edges, run[0], run[1], self._spans, dist, labels,
+                                                         sums, bbox), runs)
+        return combined(list(zip(sums, bbox)))
 
 
 class SiteDistances:
@@ -269,6 +294,25 @@ class SiteDistances:
         """Metres from the cells at ``flat`` (see :meth:`flat`), all reachable from a site,
         to their nearest site (as ``geodesic_voronoi(...).distance`` gives them)."""
         return self._dist.take(flat).astype(np.float64) * (self.grid.resolution / 2.0 ** self._shift)
+
+
+def _free_spans(free: np.ndarray) -> np.ndarray:
+    """(H, 2) int64: each row's first and last free column (0, -1 for a row without)."""
+    h, w = free.shape
+    has = free.any(axis=1)
+    first = np.where(has, np.argmax(free, axis=1), 0)
+    last = np.where(has, w - 1 - np.argmax(free[:, ::-1], axis=1), -1)
+    return np.ascontiguousarray(np.column_stack([first, last]), dtype=np.int64)
+
+
+def _chunk_runs(spans: np.ndarray, h: int) -> tuple[np.ndarray, int]:
+    """The moments' row chunks as edges (chunk j: rows edges[j] to edges[j + 1]) and the
+    chunk that starts the second of two runs of about equal span cells."""
+    chunks = aligned_row_chunks(0, h)
+    edges = np.array([a for a, _ in chunks] + [h], dtype=np.int64)
+    cells = np.cumsum([int(np.maximum(spans[a:b, 1] - spans[a:b, 0] + 1, 0).sum()) for a, b in chunks])
+    split = int(np.argmin(np.abs(cells - cells[-1] / 2))) + 1
+    return edges, split
 
 
 def _area(boxes: np.ndarray) -> int:

@@ -34,18 +34,30 @@ def cell_moments(labels_flat: np.ndarray, dist_flat: np.ndarray, density: np.nda
     pw = w + 2
 
     def chunk(start, stop):
-        sums = np.zeros((n_labels, reduce.N_MOMENTS))
-        bbox = np.empty((n_labels, 4), dtype=np.int64)
-        bbox[:, 0::2] = np.iinfo(np.int64).max
-        bbox[:, 1::2] = -1
+        sums, bbox = chunk_sums(n_labels)
         reduce.accumulate_moments(labels_flat, dist_flat, density, pw, start, stop, row0, col0, sums, bbox)
         return sums, bbox
 
     chunks = aligned_row_chunks(row0, h)
     parts = map_chunks(chunk, chunks, h * w) if threads else [chunk(a, b) for a, b in chunks]
+    return combined(parts)
+
+
+def chunk_sums(n_labels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zero sums and empty boxes (max, -1, max, -1) for one chunk of a moments pass."""
     sums = np.zeros((n_labels, reduce.N_MOMENTS))
+    bbox = np.empty((n_labels, 4), dtype=np.int64)
+    bbox[:, 0::2] = np.iinfo(np.int64).max
+    bbox[:, 1::2] = -1
+    return sums, bbox
+
+
+def combined(parts: list) -> tuple[np.ndarray, np.ndarray]:
+    """The (sums, boxes) of a moments pass from its chunks' in chunk order: identical on
+    any number of cores."""
+    sums = np.zeros_like(parts[0][0])
     bbox = parts[0][1].copy()
-    for part_sums, part_bbox in parts:  # fixed chunk order: identical on any core count
+    for part_sums, part_bbox in parts:
         sums += part_sums
         bbox[:, 0::2] = np.minimum(bbox[:, 0::2], part_bbox[:, 0::2])
         bbox[:, 1::2] = np.maximum(bbox[:, 1::2], part_bbox[:, 1::2])
@@ -63,4 +75,4 @@ def centroids_from_moments(grid: GridMap, sums: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["aligned_row_chunks", "cell_moments", "centroids_from_moments"]
+__all__ = ["aligned_row_chunks", "cell_moments", "chunk_sums", "combined", "centroids_from_moments"]

@@ -240,3 +240,65 @@ def test_kept_partitions_never_change_while_later_ones_recycle_buffers():
         np.testing.assert_array_equal(part.labels, labels)
         np.testing.assert_array_equal(part.distance, distance)
     np.testing.assert_array_equal(view, view_copy)
+
+
+@pytest.fixture(params=["boxes", "whole map", "whole map, two threads"])
+def publish(request, monkeypatch):
+    """After an update the published arrays and moments are redone on the changed boxes
+    alone, or by one pass over the map (in row chunks of 4, as two runs on two threads)."""
+    monkeypatch.setattr(gridcov.config, "INCREMENTAL_MAX_WORK", float("inf"))
+    monkeypatch.setattr(gridcov.config, "REDUCTION_CHUNK_ROWS", 4)
+    monkeypatch.setattr(gridcov.config, "PARALLEL_MIN_CELLS", 0)
+    if request.param == "boxes":
+        monkeypatch.setattr(gridcov.config, "PUBLISH_WHOLE_CELLS", float("inf"))
+    else:
+        monkeypatch.setattr(gridcov.config, "PUBLISH_WHOLE_CELLS", 0.0)
+        monkeypatch.setattr(gridcov.config, "THREADS", 2 if "two" in request.param else 1)
+    return request.param
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2 ** 31), n=st.integers(1, 8), p_free=st.floats(0.5, 1.0))
+def test_published_arrays_and_moments_match_fresh_ones(publish, seed, n, p_free):
+    """On maps whose rows have free cells in ragged spans (walls around, empty rows and
+    columns), both ways of bringing a recycled buffer up to date give the fresh
+    partition's labels, metres (padding included) and moments bit for bit."""
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(4, 30, 2)
+    free = rng.random((h, w)) < p_free
+    free[: rng.integers(0, 3)] = False
+    free[:, w - rng.integers(0, 4):] = False
+    free[rng.integers(0, h), :] = False
+    for r in range(h):
+        free[r, : rng.integers(0, w // 2 + 1)] = False
+    if free.sum() < n:
+        return
+    grid = GridMap(free, resolution=0.1).largest_component()
+    n = min(n, grid.free_count)
+    positions = gridcov.start_positions(grid, n, "random", seed=seed % 1000)
+    parts = IncrementalPartition(grid)
+    for _ in range(6):
+        part = parts.update(positions)     # dropped each time: its buffer is recycled
+        with_fresh = gridcov.geodesic_voronoi(grid, positions)
+        assert_same(part, with_fresh)
+        del part
+        new = positions + rng.normal(0, 0.3, positions.shape)
+        positions = np.where(grid.is_free(new)[:, None], new, positions)
+
+
+def test_an_update_where_every_robot_moved_is_fresh_before_holes_were_measured():
+    """Before any update measured how much of a moved robot's cell the queue must regrow,
+    a quarter is assumed: a first update that moves every robot computes afresh (measured
+    cheaper), one that moves a few updates."""
+    grid = synthetic.office()
+    start = gridcov.start_positions(grid, 16, "random", seed=2)
+    parts = IncrementalPartition(grid)
+    parts.update(start)
+    parts.update(start + grid.resolution * 2.0)
+    assert parts.last_update == {"mode": "full", "moved": 16}
+    parts = IncrementalPartition(grid)
+    parts.update(start)
+    few = start.copy()
+    few[:2] += grid.resolution * 2.0
+    parts.update(few)
+    assert parts.last_update["mode"] == "incremental"

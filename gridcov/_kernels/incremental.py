@@ -146,25 +146,77 @@ def sort_by_bucket(cells, dist, shift, out_cells, out_keys):
 
 
 @nb.njit(cache=True, nogil=True)
-def to_metres(dist, labels, resolution, shift, out_dist, out_labels, start, stop):
-    """Float metres (inf where unlabelled) and a copy of the labels, for a new Partition."""
-    scale = resolution / 2.0 ** shift
-    for i in range(start, stop):
-        lab = labels[i]
-        out_labels[i] = lab
-        out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf
-
-
-@nb.njit(cache=True, nogil=True)
-def to_metres_in(dist, labels, resolution, shift, out_dist, out_labels, pw, boxes):
-    """``to_metres`` on the cells of some boxes (min row, max row, min col, max col of the
-    map; they may overlap) only: what changed since ``out_dist``/``out_labels`` were made."""
+def to_metres_in(dist, labels, resolution, shift, out_dist, out_labels, pw, boxes, spans):
+    """Float metres (inf where unlabelled) and a copy of the labels on the cells of some
+    boxes (min row, max row, min col, max col of the map; they may overlap), within
+    each row's span of free cells (``spans``: first, last column; the cells outside
+    never change): what changed since ``out_dist``/``out_labels`` were written."""
     scale = resolution / 2.0 ** shift
     for b in range(boxes.shape[0]):
         for r in range(boxes[b, 0], boxes[b, 1] + 1):
-            base = (r + 1) * pw + 1
-            for c in range(boxes[b, 2], boxes[b, 3] + 1):
-                i = np.uint64(base + c)
+            base = np.uint64((r + 1) * pw + 1)
+            c0 = max(boxes[b, 2], spans[r, 0])
+            c1 = min(boxes[b, 3], spans[r, 1])
+            for i in range(base + np.uint64(c0), base + np.uint64(c1 + 1)):   # c0 >= 0, c1 >= -1
                 lab = labels[i]
                 out_labels[i] = lab
                 out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf
+
+
+@nb.njit(cache=True, nogil=True)
+def publish_rows(dist, labels, scale, density, pw, row_start, row_stop, spans, out_dist, out_labels, sums, bbox):
+    """``to_metres_in`` on map rows [row_start, row_stop) within their spans, and the
+    moments of ``reduce.accumulate_moments`` over them, in one pass. A label's run of
+    cells along a row is summed in registers, loaded from and stored back to ``sums``:
+    the same additions in the same order as accumulate_moments, so the same bits,
+    without a store and reload per cell; its box is widened once per run."""
+    for r in range(row_start, row_stop):
+        base = np.uint64((r + 1) * pw + 1)
+        first = spans[r, 0]
+        stop = spans[r, 1] + 1
+        if stop <= first:
+            continue
+        for i in range(base + np.uint64(first), base + np.uint64(stop)):
+            lab = labels[i]
+            out_labels[i] = lab
+            out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf
+        c = first
+        while c < stop:
+            k = labels[base + np.uint64(c)]
+            if k < 0:
+                c += 1
+                continue
+            run = c
+            s0 = sums[k, 0]
+            s1 = sums[k, 1]
+            s2 = sums[k, 2]
+            s3 = sums[k, 3]
+            s4 = sums[k, 4]
+            while c < stop and labels[base + np.uint64(c)] == k:
+                phi = density[r, c]
+                d = out_dist[base + np.uint64(c)]
+                s0 += 1.0
+                s1 += phi
+                s2 += phi * r
+                s3 += phi * c
+                s4 += phi * d * d
+                c += 1
+            sums[k, 0] = s0
+            sums[k, 1] = s1
+            sums[k, 2] = s2
+            sums[k, 3] = s3
+            sums[k, 4] = s4
+            bbox[k, 0] = min(bbox[k, 0], r)
+            bbox[k, 1] = max(bbox[k, 1], r)
+            bbox[k, 2] = min(bbox[k, 2], run)
+            bbox[k, 3] = max(bbox[k, 3], c - 1)
+
+
+@nb.njit(cache=True, nogil=True)
+def publish_chunks(dist, labels, scale, density, pw, edges, first, stop, spans, out_dist, out_labels, sums, bbox):
+    """``publish_rows`` on row chunks first..stop-1 (chunk j: map rows edges[j] to
+    edges[j + 1]), each summed into its own ``sums[j]``, ``bbox[j]`` (zero and empty
+    on entry): one call per thread, no Python in between."""
+    for j in range(first, stop):
+        publish_rows(dist, labels, scale, density, pw, edges[j], edges[j + 1], spans, out_dist, out_labels,
+                     sums[j], bbox[j])

@@ -50,57 +50,65 @@ def accumulate_moments(labels, dist, density, pw, row_start, row_stop, row0, col
 
 
 @nb.njit(cache=True, nogil=True)
-def label_moments(labels, dist, scale, density, pw, chunk_rows, wanted, regions, sums, bbox):
+def label_moments(labels, dist, scale, density, pw, chunk_rows, wanted, regions, spans, sums, bbox):
     """The moments of some labels alone, exactly as ``accumulate_moments`` over the whole
     map gives them: for each label ``wanted[j]``, whose cells all lie in ``regions[j]``
-    (min row, max row, min col, max col), row chunk by row chunk of ``chunk_rows`` map
-    rows (the chunks of ``partition.cell_moments``), each chunk's sum started from zero
-    and added in chunk order, the cells visited in raster order: the same additions in
-    the same order, so the same bits. ``dist`` holds fixed-point distances, turned into
-    metres as ``dijkstra.finalize_distance`` does (``np.float64(d) * scale``).
+    (min row, max row, min col, max col) and in their rows' ``spans`` (first, last free
+    column), row chunk by row chunk of ``chunk_rows`` map rows (the chunks of
+    ``partition.cell_moments``), each chunk's sum started from zero and added in chunk
+    order, the cells visited in raster order: the same additions in the same order, so
+    the same bits. ``dist`` holds fixed-point distances, turned into metres as
+    ``dijkstra.finalize_distance`` does (``np.float64(d) * scale``).
 
     Writes rows ``wanted[j]`` of ``sums`` and ``bbox`` (empty: max, -1, max, -1)."""
     h, w = density.shape
-    part = np.zeros(N_MOMENTS)
     big = np.iinfo(np.int64).max
     for j in range(wanted.shape[0]):
         k = wanted[j]
         for q in range(N_MOMENTS):
             sums[k, q] = 0.0
-        bbox[k, 0] = big
-        bbox[k, 1] = -1
-        bbox[k, 2] = big
-        bbox[k, 3] = -1
+        b0 = big
+        b1 = -1
+        b2 = big
+        b3 = -1
         r0 = max(regions[j, 0], 0)
         r1 = min(regions[j, 1], h - 1)
         c0 = max(regions[j, 2], 0)
         c1 = min(regions[j, 3], w - 1)
-        if r0 > r1 or c0 > c1:
-            continue
         start = (r0 // chunk_rows) * chunk_rows
-        while start <= r1:
-            for q in range(N_MOMENTS):
-                part[q] = 0.0
+        while r0 <= r1 and c0 <= c1 and start <= r1:
+            p0 = 0.0
+            p1 = 0.0
+            p2 = 0.0
+            p3 = 0.0
+            p4 = 0.0
             for r in range(max(r0, start), min(r1, start + chunk_rows - 1) + 1):
                 base = np.uint64((r + 1) * pw + 1)
-                for c in range(c0, c1 + 1):
+                for c in range(max(c0, spans[r, 0]), min(c1, spans[r, 1]) + 1):
                     i = base + np.uint64(c)
                     if labels[i] != k:
                         continue
                     phi = density[r, c]
                     d = np.float64(dist[i]) * scale
-                    part[0] += 1.0
-                    part[1] += phi
-                    part[2] += phi * r
-                    part[3] += phi * c
-                    part[4] += phi * d * d
-                    bbox[k, 0] = min(bbox[k, 0], r)
-                    bbox[k, 1] = max(bbox[k, 1], r)
-                    bbox[k, 2] = min(bbox[k, 2], c)
-                    bbox[k, 3] = max(bbox[k, 3], c)
-            for q in range(N_MOMENTS):
-                sums[k, q] += part[q]
+                    p0 += 1.0
+                    p1 += phi
+                    p2 += phi * r
+                    p3 += phi * c
+                    p4 += phi * d * d
+                    b0 = min(b0, r)
+                    b1 = max(b1, r)
+                    b2 = min(b2, c)
+                    b3 = max(b3, c)
+            sums[k, 0] += p0
+            sums[k, 1] += p1
+            sums[k, 2] += p2
+            sums[k, 3] += p3
+            sums[k, 4] += p4
             start += chunk_rows
+        bbox[k, 0] = b0
+        bbox[k, 1] = b1
+        bbox[k, 2] = b2
+        bbox[k, 3] = b3
 
 
 @nb.njit(cache=True, nogil=True)

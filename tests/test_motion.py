@@ -220,3 +220,29 @@ def test_in_a_convex_room_a_robot_drives_the_taut_string(res):
             assert moved[i] == pytest.approx(min(budget_cells * res, taut), rel=1e-12)
             direction = (goals[i] - sites[i]) / taut
             np.testing.assert_allclose(new[i], sites[i] + direction * moved[i], rtol=0, atol=1e-12 * res * 60)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_nearest_cell_of_a_label_against_a_whole_box_search(seed):
+    """The cell of a label nearest a point (rows searched nearest first, far rows and
+    columns skipped) against numpy's argmin over every cell of the box: the same cell,
+    ties to the first in raster order, for points inside, outside and far off the box,
+    on windows of a larger map too (row0, col0)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(500):
+        h, w = rng.integers(1, 25, 2)
+        labels = rng.integers(0, 3, (h + 2, w + 2)).astype(np.int32)
+        labels[[0, -1]] = -1
+        labels[:, [0, -1]] = -1
+        r0, r1 = np.sort(rng.integers(0, h, 2))
+        c0, c1 = np.sort(rng.integers(0, w, 2))
+        row0, col0 = rng.integers(0, 6, 2)
+        # half-cell and whole-cell offsets make exact ties; the last case is far away
+        pr, pc = rng.choice([rng.integers(-3, h + 6) + rng.choice([0.0, 0.5]), rng.uniform(-4.0, h + 9.0), 1e15]) + row0, \
+            rng.choice([rng.integers(-3, w + 6) + rng.choice([0.0, 0.5]), rng.uniform(-4.0, w + 9.0), -1e15]) + col0
+        rows, cols = np.mgrid[r0:r1 + 1, c0:c1 + 1]
+        box = labels[rows + 1, cols + 1] == 1
+        d2 = ((rows + row0 - pr) ** 2 + (cols + col0 - pc) ** 2)[box]
+        flat = ((rows + 1) * (w + 2) + cols + 1)[box]
+        want = int(flat[np.argmin(d2)]) if box.any() else -1    # argmin: the first of equals
+        assert motion.nearest_cell_of_label(labels.ravel(), w + 2, 1, r0, r1, c0, c1, pr, pc, row0, col0) == want

@@ -22,15 +22,41 @@ def nearest_cell_of_label(labels, pw, lab, r0, r1, c0, c1, pr, pc, row0=0, col0=
     """Flat index of the cell labelled ``lab`` inside rows r0..r1, cols c0..c1 whose
     centre is nearest to (pr, pc); ties go to the first in raster order. On a window
     whose cell (0, 0) is the map's (row0, col0), rows and columns are the window's and
-    (pr, pc) the map's, so that distances are computed exactly as on the whole map."""
+    (pr, pc) the map's, so that distances are computed exactly as on the whole map.
+
+    Rows are visited nearest first, and only the columns that could hold a cell as near
+    as the best so far: a row farther than the best distance is never read."""
     best = -1
     best_d2 = np.inf
-    for r in range(r0, r1 + 1):
+    # the row nearest (pr, pc), clamped into r0..r1; then alternately below and above
+    centre = int(min(max(np.floor(pr - row0 + 0.5), r0), r1))   # clamped as a float: pr may be far
+    below = centre
+    above = centre - 1
+    while below <= r1 or above >= r0:
+        # the nearer of the next row down and the next row up
+        d_below = (below + row0 - pr) ** 2 if below <= r1 else np.inf
+        d_above = (above + row0 - pr) ** 2 if above >= r0 else np.inf
+        if d_below <= d_above:
+            r = below
+            dr2 = d_below
+            below += 1
+        else:
+            r = above
+            dr2 = d_above
+            above -= 1
+        if dr2 > best_d2:
+            break       # every row left is farther still
+        lo = c0
+        hi = c1
+        if best_d2 < np.inf:
+            reach = np.sqrt(best_d2 - dr2) + 1.0    # a margin over the rounding of sqrt
+            lo = int(min(max(np.floor(pc - col0 - reach), c0), c1 + 1))
+            hi = int(max(min(np.ceil(pc - col0 + reach), c1), c0 - 1))
         base = (r + 1) * pw + 1
-        for c in range(c0, c1 + 1):
+        for c in range(lo, hi + 1):
             if labels[base + c] == lab:
-                d2 = (r + row0 - pr) ** 2 + (c + col0 - pc) ** 2
-                if d2 < best_d2:
+                d2 = dr2 + (c + col0 - pc) ** 2
+                if d2 < best_d2 or (d2 == best_d2 and base + c < best):
                     best_d2 = d2
                     best = base + c
     return best

@@ -35,7 +35,7 @@ GOLDEN = sorted((ROOT / "tests" / "data" / "golden").glob("*.npz"))
 VOLATILE = {"seconds", "started", "finished", "stopped", "versions", "command", "timings", "wall_s", "worker",
             "total_s", "step_median_s", "steps_s", "write_s", "render_s", "prepare_s", "observer_s",
             "robot_step_median_s", "out_dir", "path", "files", "source", "dir", "sha256", "step_seconds",
-            "compute_s", "agent_s", "image", "traceback"}
+            "compute_s", "agent_s", "image", "traceback", "run_id"}
 
 
 def _series(run, name):

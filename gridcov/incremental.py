@@ -252,7 +252,8 @@ class IncrementalPartition:
         bbox[:, :, 1::2] = -1
         runs = [(0, split), (split, n_chunks)] if worker_count() >= 2 and 0 < split < n_chunks else [(0, n_chunks)]
         scale = self.grid.resolution / 2.0 ** self._shift
-        map_tasks(lambda run: incremental.publish_chunks(self._dist, self._labels, scale, self.density, w + 2,
+        flat_density = np.ascontiguousarray(self.density).reshape(-1)
+        map_tasks(lambda run: incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2,
                                                          edges, run[0], run[1], self._spans, dist, labels,
                                                          sums, bbox), runs)
         return combined(list(zip(sums, bbox)))

@@ -167,12 +167,15 @@ def to_metres_in(dist, labels, resolution, shift, out_dist, out_labels, pw, boxe
 
 
 @nb.njit(cache=True, nogil=True)
-def publish_rows(dist, labels, scale, density, pw, row_start, row_stop, spans, out_dist, out_labels, sums, bbox):
+def publish_rows(dist, labels, scale, flat_density, w, pw, row_start, row_stop, spans, out_dist, out_labels, sums,
+                 bbox):
     """``to_metres_in`` on map rows [row_start, row_stop) within their spans, and the
     moments of ``reduce.accumulate_moments`` over them, in one pass. A label's run of
     cells along a row is summed in registers, loaded from and stored back to ``sums``:
     the same additions in the same order as accumulate_moments, so the same bits,
-    without a store and reload per cell; its box is widened once per run."""
+    without a store and reload per cell; its box is widened once per run.
+    ``flat_density``: the (H, W) density raveled, W = ``w`` (flat unsigned indices: no
+    negative-index checks)."""
     for r in range(row_start, row_stop):
         base = np.uint64((r + 1) * pw + 1)
         first = spans[r, 0]
@@ -183,6 +186,7 @@ def publish_rows(dist, labels, scale, density, pw, row_start, row_stop, spans, o
             lab = labels[i]
             out_labels[i] = lab
             out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf
+        row = np.uint64(r * w)
         c = first
         while c < stop:
             k = labels[base + np.uint64(c)]
@@ -195,9 +199,12 @@ def publish_rows(dist, labels, scale, density, pw, row_start, row_stop, spans, o
             s2 = sums[k, 2]
             s3 = sums[k, 3]
             s4 = sums[k, 4]
-            while c < stop and labels[base + np.uint64(c)] == k:
-                phi = density[r, c]
-                d = out_dist[base + np.uint64(c)]
+            while c < stop:
+                i = base + np.uint64(c)
+                if labels[i] != k:
+                    break
+                phi = flat_density[row + np.uint64(c)]
+                d = out_dist[i]
                 s0 += 1.0
                 s1 += phi
                 s2 += phi * r
@@ -216,10 +223,11 @@ def publish_rows(dist, labels, scale, density, pw, row_start, row_stop, spans, o
 
 
 @nb.njit(cache=True, nogil=True)
-def publish_chunks(dist, labels, scale, density, pw, edges, first, stop, spans, out_dist, out_labels, sums, bbox):
+def publish_chunks(dist, labels, scale, flat_density, w, pw, edges, first, stop, spans, out_dist, out_labels, sums,
+                   bbox):
     """``publish_rows`` on row chunks first..stop-1 (chunk j: map rows edges[j] to
     edges[j + 1]), each summed into its own ``sums[j]``, ``bbox[j]`` (zero and empty
     on entry): one call per thread, no Python in between."""
     for j in range(first, stop):
-        publish_rows(dist, labels, scale, density, pw, edges[j], edges[j + 1], spans, out_dist, out_labels,
+        publish_rows(dist, labels, scale, flat_density, w, pw, edges[j], edges[j + 1], spans, out_dist, out_labels,
                      sums[j], bbox[j])

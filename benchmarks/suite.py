@@ -274,7 +274,9 @@ def section_steps(quick: bool, repeats: int) -> list:
     1-20 of a run from a random start, and over a converging tail (steps 60-90), where an
     incremental step redoes only what changed. Medians over the steps (they differ), the
     ratio of the sums (a step that keeps its partition costs almost nothing), and the
-    cells whose label changed: on a tail a step's time should follow them, not the map."""
+    cells whose label changed: on a tail a step's time should follow them, not the map.
+    Each step's time is its minimum over ``repeats`` runs (a third of them on maps of
+    a million free cells or more); the runs are identical, cell for cell."""
     rows = []
     names = list(STEP_MAPS) if not quick else ["office 256x256", "office 1024x1024", "willow"]
     for name in names:
@@ -303,8 +305,13 @@ def section_steps(quick: bool, repeats: int) -> list:
                     del step      # as the loop before: the step's partition held by no one
                 return steps, fresh, changed
 
+            def runs():     # each step's minimum over the runs: a busy neighbour does not decide it
+                taken = [run() for _ in range(repeats if grid.free_count < 1 << 20 else max(1, repeats // 3))]
+                return (np.min([t[0] for t in taken], axis=0).tolist(), np.min([t[1] for t in taken], axis=0).tolist(),
+                        taken[0][2])
+
             run()   # compile and warm
-            (steps, fresh, changed), load = measured(run)
+            (steps, fresh, changed), load = measured(runs)
             step_s = float(np.median(steps))
             # a least-squares line through (changed cells, seconds) over the steps: its
             # slope is the time per changed cell, its intercept what a step costs anyway

@@ -78,7 +78,7 @@ class IncrementalPartition:
         self._holes_per_cell = HOLES_PER_CELL_GUESS
         self._buffers = []          # published flat arrays, and the boxes changed since
         self._spans = _free_spans(grid.free)
-        self._chunks = _chunk_runs(self._spans, grid.shape[0])
+        self._chunks = _chunk_shares(self._spans, grid.shape[0])
         self.last_update: dict = {}
 
     def update(self, sites, *, snap: bool = False) -> Partition:
@@ -242,20 +242,19 @@ class IncrementalPartition:
                     incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
                                              labels, w + 2, stale, self._spans)
                 return self._moments_of(*redo)
-        # the moments' row chunks (fixed, for the bits), in two runs of about equal free
-        # cells when two cores are there: one kernel call on each thread
-        edges, split = self._chunks
+        # the moments' row chunks (fixed, for the bits), shared between the threads by
+        # their free cells: one kernel call on each thread
+        edges, shares = self._chunks
         n_chunks = len(edges) - 1
         sums = np.zeros((n_chunks, n_sites, reduce.N_MOMENTS))
         bbox = np.empty((n_chunks, n_sites, 4), dtype=np.int64)
         bbox[:, :, 0::2] = np.iinfo(np.int64).max
         bbox[:, :, 1::2] = -1
-        runs = [(0, split), (split, n_chunks)] if worker_count() >= 2 and 0 < split < n_chunks else [(0, n_chunks)]
         scale = self.grid.resolution / 2.0 ** self._shift
         flat_density = np.ascontiguousarray(self.density).reshape(-1)
-        map_tasks(lambda run: incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2,
-                                                         edges, run[0], run[1], self._spans, dist, labels,
-                                                         sums, bbox), runs)
+        map_tasks(lambda chunks: incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2,
+                                                            edges, chunks, self._spans, dist, labels, sums, bbox),
+                  shares if worker_count() >= 2 else [np.arange(n_chunks)])
         return combined(list(zip(sums, bbox)))
 
 
@@ -306,14 +305,18 @@ def _free_spans(free: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.column_stack([first, last]), dtype=np.int64)
 
 
-def _chunk_runs(spans: np.ndarray, h: int) -> tuple[np.ndarray, int]:
-    """The moments' row chunks as edges (chunk j: rows edges[j] to edges[j + 1]) and the
-    chunk that starts the second of two runs of about equal span cells."""
+def _chunk_shares(spans: np.ndarray, h: int) -> tuple[np.ndarray, list]:
+    """The moments' row chunks as edges (chunk j: rows edges[j] to edges[j + 1]), and
+    the chunks of each of two threads: largest first to the one with fewer span cells."""
     chunks = aligned_row_chunks(0, h)
     edges = np.array([a for a, _ in chunks] + [h], dtype=np.int64)
-    cells = np.cumsum([int(np.maximum(spans[a:b, 1] - spans[a:b, 0] + 1, 0).sum()) for a, b in chunks])
-    split = int(np.argmin(np.abs(cells - cells[-1] / 2))) + 1
-    return edges, split
+    cells = [int(np.maximum(spans[a:b, 1] - spans[a:b, 0] + 1, 0).sum()) for a, b in chunks]
+    shares, loads = ([], []), [0, 0]
+    for j in sorted(range(len(chunks)), key=lambda j: -cells[j]):
+        lighter = int(loads[1] < loads[0])
+        shares[lighter].append(j)
+        loads[lighter] += cells[j]
+    return edges, [np.array(sorted(share), dtype=np.int64) for share in shares if share]
 
 
 def _area(boxes: np.ndarray) -> int:

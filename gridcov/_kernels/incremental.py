@@ -223,11 +223,11 @@ def publish_rows(dist, labels, scale, flat_density, w, pw, row_start, row_stop, 
 
 
 @nb.njit(cache=True, nogil=True)
-def publish_chunks(dist, labels, scale, flat_density, w, pw, edges, first, stop, spans, out_dist, out_labels, sums,
+def publish_chunks(dist, labels, scale, flat_density, w, pw, edges, chunks, spans, out_dist, out_labels, sums,
                    bbox):
-    """``publish_rows`` on row chunks first..stop-1 (chunk j: map rows edges[j] to
+    """``publish_rows`` on the row chunks ``chunks`` (chunk j: map rows edges[j] to
     edges[j + 1]), each summed into its own ``sums[j]``, ``bbox[j]`` (zero and empty
     on entry): one call per thread, no Python in between."""
-    for j in range(first, stop):
+    for j in chunks:
         publish_rows(dist, labels, scale, flat_density, w, pw, edges[j], edges[j + 1], spans, out_dist, out_labels,
                      sums[j], bbox[j])

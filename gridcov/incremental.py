@@ -42,8 +42,8 @@ import numpy as np
 
 from . import config
 from ._kernels import common, dijkstra, incremental, reduce
-from ._parallel import map_chunks, map_tasks, worker_count
-from .moments import aligned_row_chunks, combined
+from ._parallel import map_tasks, worker_count
+from .moments import aligned_row_chunks, chunk_sums, combined
 from ._validate import readonly
 from .density import as_density
 from .grid import GridMap
@@ -246,10 +246,7 @@ class IncrementalPartition:
         # their free cells: one kernel call on each thread
         edges, shares = self._chunks
         n_chunks = len(edges) - 1
-        sums = np.zeros((n_chunks, n_sites, reduce.N_MOMENTS))
-        bbox = np.empty((n_chunks, n_sites, 4), dtype=np.int64)
-        bbox[:, :, 0::2] = np.iinfo(np.int64).max
-        bbox[:, :, 1::2] = -1
+        sums, bbox = chunk_sums(n_sites, n_chunks)
         scale = self.grid.resolution / 2.0 ** self._shift
         flat_density = np.ascontiguousarray(self.density).reshape(-1)
         map_tasks(lambda chunks: incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2,

@@ -43,12 +43,14 @@ def cell_moments(labels_flat: np.ndarray, dist_flat: np.ndarray, density: np.nda
     return combined(parts)
 
 
-def chunk_sums(n_labels: int) -> tuple[np.ndarray, np.ndarray]:
-    """Zero sums and empty boxes (max, -1, max, -1) for one chunk of a moments pass."""
-    sums = np.zeros((n_labels, reduce.N_MOMENTS))
-    bbox = np.empty((n_labels, 4), dtype=np.int64)
-    bbox[:, 0::2] = np.iinfo(np.int64).max
-    bbox[:, 1::2] = -1
+def chunk_sums(n_labels: int, n_chunks: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Zero sums and empty boxes (max, -1, max, -1) for one chunk of a moments pass, or
+    (with ``n_chunks``) for that many, stacked."""
+    lead = () if n_chunks is None else (n_chunks,)
+    sums = np.zeros(lead + (n_labels, reduce.N_MOMENTS))
+    bbox = np.empty(lead + (n_labels, 4), dtype=np.int64)
+    bbox[..., 0::2] = np.iinfo(np.int64).max
+    bbox[..., 1::2] = -1
     return sums, bbox
 
 

@@ -74,8 +74,8 @@ INCREMENTAL_MAX_WORK = 1.35
 #: boxes that changed (one core) unless that work, counted as the stale cells plus
 #: MOMENTS_BOX_COST per cell of the changed labels' boxes, exceeds PUBLISH_WHOLE_CELLS
 #: times the map's cells: then one pass over the map (all cores) converts and sums.
-#: Measured on Intel (a sparse map: 27 % free) and office 1024 x 1024, 64 robots:
-#: 0.43 ns per stale cell, 2 ns per box cell, 0.8-1.2 ns per map cell on two cores or
-#: one. Results do not depend on them.
+#: Measured on one core on Intel (27 % free), 64 robots: 0.43 ns per stale cell, 2 ns
+#: per box cell, 1.1 ns per map cell (4.1 on the dense office 2048 x 2048, whose stale
+#: cells cost 2.1); the whole pass runs on two cores. Results do not depend on them.
 MOMENTS_BOX_COST = 4.5
 PUBLISH_WHOLE_CELLS = 2.0

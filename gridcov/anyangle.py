@@ -14,10 +14,11 @@ from ._kernels.anyangle_grid import (B_FIELDS, B_KEY, BUCKET_WIDTH, FINAL, MARGI
                                      REACHED, UNSET)
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 
-# Working memory, in bytes (see gridcov._memory): per padded cell the distance (float64),
-# label and pivot (int32 each), flags (uint8) and corner id (int32); per pivot its
-# position and value (3 float64), label, parent, first corner (int32) and state (uint8),
-# and one more copy of the written ones (21 bytes) for the second half of a split map.
+# Working memory, in bytes (see gridcov._memory): per padded cell during the flood the
+# distance (float64), pivot, corner id and newest bundle (int32 each) and flags (uint8),
+# then the distance, pivot and label; per pivot its position and value (3 float64),
+# label, parent, first corner (int32) and state (uint8), and one more copy of the written
+# ones (21 bytes) for the second half of a split map.
 BYTES_PER_CELL = 21
 BYTES_PER_PIVOT = 37
 SPLIT_BYTES_PER_PIVOT = 21
@@ -42,7 +43,7 @@ def working_bytes(h: int, w: int, n_pivots: int, n_sites: int, waypoints: bool =
     per_pivot = BYTES_PER_PIVOT + (SPLIT_BYTES_PER_PIVOT if split else 0)
     floods = 2 if split else 1        # the halves run at once; the fix-up after them
     flood = cells * BYTES_PER_CELL + floods * queue.queue_bytes(queue.queue_capacity(h, w, n_sites))
-    kept = cells * (BYTES_PER_CELL - 5)        # distances, labels, pivots
+    kept = cells * 16                           # distances, pivots, labels
     return n_pivots * per_pivot + max(flood, kept + cells * 16 if waypoints else 0)
 
 
@@ -76,14 +77,15 @@ class Probes:
         self.pivot = np.full(len(pts), -1, dtype=np.int32)
 
 
-def flood_region(free, pw, flags, cid, dist, lab, piv, pv, stats, n_sites, r_lo, r_hi, cut_row,
+def flood_region(free, pw, flags, cid, dist, piv, where, pv, stats, n_sites, r_lo, r_hi, cut_row,
                  fixup, inj, cinj, capacity, probes):
     """One flood (a whole map, a half, or the fix-up) with its own queue; returns the
     bundles it saved at the cut."""
     h, w = free.shape
     buckets = queue.new_buckets(capacity)
     blen = np.zeros(N_SLOTS, dtype=np.int64)
-    table = queue.new_tables(capacity)
+    table = queue.new_tables(queue.table_size(capacity))
+    tlen = np.zeros(N_SLOTS, dtype=np.int64)
     clist = np.empty((N_SLOTS, max(256, capacity // 4) + 4 * MARGIN), dtype=np.int32)
     clen = np.zeros(N_SLOTS, dtype=np.int64)
     saved = np.empty((1024 if cut_row >= 0 else 4, B_FIELDS))
@@ -92,16 +94,17 @@ def flood_region(free, pw, flags, cid, dist, lab, piv, pv, stats, n_sites, r_lo,
     if not fixup:
         queue.seed_sites(free, pv.py, pv.px, pv.D, buckets, blen, stats, n_sites, r_lo, r_hi)
     cursor = np.zeros(6, dtype=np.int64)
-    while anyangle.flood(free, pw, flags, cid, dist, lab, piv, pv.py, pv.px, pv.D, pv.plab, pv.parent, pv.pstate,
-                pv.first, buckets, blen, table, clist, clen, cursor, inv_w, stats, n_sites,
+    while anyangle.flood(free, pw, flags, cid, dist, piv, pv.py, pv.px, pv.D, pv.plab, pv.parent, pv.pstate,
+                pv.first, buckets, blen, where, table, tlen, clist, clen, cursor, inv_w, stats, n_sites,
                 float(r_lo), float(r_hi), float(cut_row), fixup, saved, nsaved, inj, cinj,
                 probes.cell, probes.gy, probes.gx, probes.value, probes.pivot):
         if blen.max() >= buckets.shape[1] - 2 * MARGIN:
             bigger = queue.new_buckets(2 * (buckets.shape[1] - MARGIN))
             bigger[:, : buckets.shape[1]] = buckets
-            buckets = bigger
-            table = queue.new_tables(buckets.shape[1] - MARGIN)
-            queue.rebuild_tables(buckets, blen, table, pw, cursor[0])
+            buckets = bigger          # positions stay: ``where`` and the tables hold
+        if tlen.max() >= table.shape[1] // 2 - 8 * MARGIN:
+            table = queue.new_tables(2 * table.shape[1])
+            queue.rebuild_tables(buckets, blen, where, table, tlen, pw, cursor[0])
         if clen.max() >= clist.shape[1] - 8 * MARGIN:
             bigger = np.empty((N_SLOTS, 2 * (clist.shape[1] - 4 * MARGIN) + 4 * MARGIN), dtype=np.int32)
             bigger[:, : clist.shape[1]] = clist
@@ -233,10 +236,10 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     first[:n_sites] = np.arange(n_sites, dtype=np.int32)
     pv = Pivots(py, px, D, plab, parent, pstate, first)
     dist = np.empty(n_padded)
-    lab = np.empty(n_padded, dtype=np.int32)
     piv = np.empty(n_padded, dtype=np.int32)
+    where = np.empty(n_padded, dtype=np.int32)
     pchunks = [(a * pw, b * pw) for a, b in row_chunks(h + 2)]
-    map_chunks(lambda a, b: grid_pass.init_cells(dist, lab, piv, a, b), pchunks)
+    map_chunks(lambda a, b: grid_pass.init_cells(dist, piv, where, a, b), pchunks)
     cap = queue.queue_capacity(h, w, n_sites)
     counters = np.zeros(N_STATS, dtype=np.int64)
     no_bundles = np.empty((0, B_FIELDS))
@@ -244,14 +247,14 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     if split is None:
         split = use_split(h, w) and not len(probes.value)
     if not split or h < 2:
-        flood_region(free, pw, flags, cid, dist, lab, piv, pv, counters, n_sites, 0, h, -1, False,
+        flood_region(free, pw, flags, cid, dist, piv, where, pv, counters, n_sites, 0, h, -1, False,
                      no_bundles, no_corners, cap, probes)
     else:
         m = h // 2
         lower = pv.private_copy()
         part_stats = [np.zeros(N_STATS, dtype=np.int64) for _ in range(2)]
         halves = [(pv, 0, m, part_stats[0]), (lower, m, h, part_stats[1])]
-        saved = map_tasks(lambda t: flood_region(free, pw, flags, cid, dist, lab, piv, t[0], t[3], n_sites,
+        saved = map_tasks(lambda t: flood_region(free, pw, flags, cid, dist, piv, where, t[0], t[3], n_sites,
                                                  t[1], t[2], m, False, no_bundles, no_corners, cap, probes),
                           halves)
         # corners: above the cut line the upper half's, below it the lower half's, on it both
@@ -266,16 +269,17 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
         cut = np.arange(k0, k1, dtype=np.int32)
         cut = cut[np.isfinite(D[k0:k1])]
         cut = cut[np.argsort(D[cut], kind="stable")]
-        flood_region(free, pw, flags, cid, dist, lab, piv, pv, counters, n_sites, 0, h, -1, True,
+        flood_region(free, pw, flags, cid, dist, piv, where, pv, counters, n_sites, 0, h, -1, True,
                      inj, cut, cap, probes)
         counters += part_stats[0] + part_stats[1]
     waypoints = None
-    del flags, cid            # the flood's own: the waypoints take their room
+    del flags, cid, where     # the flood's own: the labels and waypoints take their room
+    lab = np.empty(n_padded, dtype=np.int32)
+    map_chunks(lambda a, b: grid_pass.finalize(dist, lab, piv, plab, grid.resolution, a, b), pchunks)
     if want_waypoints:
         waypoints = np.zeros((2, n_padded))
         map_chunks(lambda a, b: grid_pass.first_waypoints(piv, lab, first, py, px, pw, n_sites, waypoints, a, b),
                    pchunks)
-    map_chunks(lambda a, b: grid_pass.finalize(dist, lab, grid.resolution, a, b), pchunks)
     back = np.empty_like(probes.order)
     back[probes.order] = np.arange(len(back))
     probes.value, probes.pivot = probes.value[back] * grid.resolution, probes.pivot[back]

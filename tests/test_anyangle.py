@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 import gridcov
 from gridcov import GridMap, InputError, geodesic_voronoi
 from gridcov import anyangle
+from gridcov._kernels import anyangle_grid as counters
 
 from conftest import MAPS
 from naive import anyangle_oracle, segment_free, segment_is_free
@@ -370,3 +371,35 @@ def test_rays_grazing_a_vertex_are_never_lost():
     cells = np.array([[994, 731], [1021, 964]])           # the two that were lost
     want, _ = anyangle_oracle(free, grid.world_to_grid(sites), targets=cells)
     np.testing.assert_allclose(part.distance[cells[:, 0], cells[:, 1]], want * 0.05, rtol=1e-12)
+
+
+# -- the queue: finding the bundle that waits for a square ----------------------------------
+
+def flood_counts(grid, sites, split=False):
+    stats = np.zeros(counters.N_STATS, dtype=np.int64)
+    lab, dist, _, taut = anyangle.run(grid, sites, False, stats, split=split)
+    return lab, dist, taut.pivot, stats
+
+
+def test_waiting_bundles_are_found_where_fronts_meet():
+    """A square reached by one pivot through two edges gets one bundle, also where other
+    pivots' bundles wait for it too (found through the bucket's table): about one
+    bundle per free cell, on a map where 40 fronts meet."""
+    grid = gridcov.load_map(MAPS / "office.yaml").largest_component()
+    sites = gridcov.start_positions(grid, 40, "random", seed=3)
+    _, _, _, stats = flood_counts(grid, sites)
+    assert stats[counters.STAT_POPPED] < 1.1 * grid.free_count, stats
+
+
+def test_tables_that_grow_find_the_same_bundles(monkeypatch):
+    """Tables that start tiny and grow many times mid-flood (rebuilt from the queue) find
+    every waiting bundle the big ones find: the same counts, the same result."""
+    grid = gridcov.load_map(MAPS / "office.yaml").largest_component()
+    sites = gridcov.start_positions(grid, 40, "random", seed=3)
+    for split in (False, True):
+        want = flood_counts(grid, sites, split)
+        with monkeypatch.context() as m:
+            m.setattr(anyangle.queue, "table_size", lambda capacity: 128)
+            got = flood_counts(grid, sites, split)
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)

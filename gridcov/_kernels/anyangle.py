@@ -51,7 +51,15 @@ its own bundles start then (their keys lie in later buckets).
 Deduplication. A square is reached by a pivot's rays through up to three edges; a
 bundle still waiting in the queue for the same (square, pivot) absorbs a new one whose
 interval touches or overlaps its own (the union is then again an interval). Otherwise
-the new one waits separately; the result is the same either way.
+the new one waits separately; the result is the same either way. The waiting bundle is
+found through its square (``where``: the newest bundle queued for it, next to the cells
+the front touches anyway); only where two pivots' bundles wait for one square at once
+(where fronts meet) does a per-bucket hash table of (square, pivot) find the older.
+
+Memory. The front touches each cell first when it reaches it, far from the cells before
+it in memory: the flood asks for the lines of a bundle's cells ``AHEAD`` bundles before
+it comes up, keeps only the pivot per cell (its label is the pivot's, set at the end),
+and so waits for memory less.
 
 Two cores. On a large map the rows are cut in two halves, each flooded on its own thread
 with the other half as outside: bundles whose rays cross the cut are saved, corners on
@@ -77,11 +85,11 @@ import math
 import numba as nb
 import numpy as np
 
-from .anyangle_grid import (B_COL, B_EX, B_EY, B_KEY, B_PIV, B_ROW, B_SX, B_SY, CORNER_BITS,
-                            CORNER_BL, CORNER_BR, CORNER_REACH, CORNER_TL, CORNER_TR, FINAL, FREE, PROBE,
-                            MARGIN, N_SLOTS, REACHED, SLACK, STAT_DISJOINT, STAT_LATE, STAT_MERGED,
-                            STAT_POPPED, STAT_PRUNED, STAT_PUSHED, ccw, slot_hash, square_key)
-from .anyangle_queue import inject, seed_corner
+from .anyangle_grid import (AHEAD, B_COL, B_EX, B_EY, B_KEY, B_PIV, B_ROW, B_SX, B_SY, CORNER_BITS,
+                            CORNER_BL, CORNER_BR, CORNER_REACH, CORNER_TL, CORNER_TR, CROWDED, FINAL, FREE,
+                            PROBE, MARGIN, N_SLOTS, REACHED, SLACK, SLOT_BITS, STAT_DISJOINT, STAT_LATE,
+                            STAT_MERGED, STAT_POPPED, STAT_PRUNED, STAT_PUSHED, ccw, prefetch, square_key)
+from .anyangle_queue import inject, recall, remember, seed_corner
 
 
 @nb.njit(cache=True, nogil=True)
@@ -95,8 +103,8 @@ def _flush(stats, popped, pushed, merged, pruned, late, disjoint):
 
 
 @nb.njit(cache=True, nogil=True)
-def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate, first,
-          buckets, blen, table, clist, clen, cursor, inv_w, stats, n_sites,
+def flood(free, pw, flags, cid, dist, piv, py, px, D, plab, parent, pstate, first,
+          buckets, blen, where, table, tlen, clist, clen, cursor, inv_w, stats, n_sites,
           r_lo, r_hi, cut_row, fixup, saved, nsaved, inj, cinj, pcell, pgy, pgx, pval, ppiv):
     """Run the queue until it is empty (returns 0) or a bucket, corner list or crossing
     list may be full (returns 1: enlarge and call again; ``cursor`` = [bucket, position,
@@ -113,13 +121,16 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
     flagged PROBE) get the least value over the bundles whose rays reach them, in
     ``pval``, and its pivot in ``ppiv``, as cell centres do.
 
-    ``table[slot]`` maps (square, pivot) to the newest bundle for them in that bucket:
-    [square << 32 | pivot, absolute bucket << 32 | position]; entries of other buckets
-    count as empty, so tables are never cleared."""
+    ``where[u]`` (per padded cell) is position << SLOT_BITS | slot of the newest bundle
+    queued for square u: a stale entry (its bucket drained, another square's record there
+    now) is recognized on the record, so it is never cleared. A waiting bundle that a
+    newer one for its square displaces from ``where`` is noted in ``table[slot]``, which
+    maps (square, pivot) to the newest such bundle in that bucket: [square << 32 | pivot,
+    absolute bucket << 32 | position]; entries of other buckets count as empty, so tables
+    are never cleared either. Only CROWDED squares look there."""
     cap = buckets.shape[1] - MARGIN
     ccap = clist.shape[1] - 4 * MARGIN
     xcap = saved.shape[0] - 4
-    tmask = table.shape[1] - 1
     cur = cursor[0]
     i = cursor[1]
     phase = cursor[2]
@@ -128,16 +139,25 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
     cj = cursor[5]
     fullest = 0
     cfullest = 0
+    tfullest = 0
+    tcap = table.shape[1] // 2 - 4 * MARGIN
     n_popped = n_pushed = n_merged = n_pruned = n_late = n_disjoint = 0   # counters, kept in registers
     for s in range(N_SLOTS):
         fullest = max(fullest, blen[s])
         cfullest = max(cfullest, clen[s])
+        tfullest = max(tfullest, tlen[s])
+    # the cells a bundle reads are first touched when it comes up, far apart in memory:
+    # their lines are asked for AHEAD bundles before
+    dist_at = dist.ctypes.data
+    where_at = where.ctypes.data
+    flags_at = flags.ctypes.data
+    piv_at = piv.ctypes.data
     while True:
         slot = cur & (N_SLOTS - 1)
         if phase == 0:
             # saved bundles and corners due in this bucket (the fix-up only)
             while ii < inj.shape[0] and int(inj[ii, B_KEY] * inv_w) <= cur:
-                if fullest >= cap:
+                if fullest >= cap or tfullest >= tcap:
                     cursor[0] = cur
                     cursor[1] = i
                     cursor[2] = 0
@@ -145,8 +165,9 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
                     cursor[5] = cj
                     _flush(stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
                     return 1
-                n = inject(inj, ii, pw, buckets, blen, table, slot, inv_w, stats)
+                n, t = inject(inj, ii, pw, flags, buckets, blen, where, table, tlen, cur, i, inv_w, stats)
                 fullest = max(fullest, n)
+                tfullest = max(tfullest, t)
                 ii += 1
             while cj < cinj.shape[0] and int((D[cinj[cj]] + CORNER_REACH) * inv_w) <= cur:
                 if cfullest >= ccap:
@@ -162,7 +183,7 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
                 cfullest = max(cfullest, clen[slot])
                 cj += 1
             while i < blen[slot]:
-                if fullest >= cap or cfullest >= ccap or nsaved[0] >= xcap:
+                if fullest >= cap or cfullest >= ccap or nsaved[0] >= xcap or tfullest >= tcap:
                     cursor[0] = cur
                     cursor[1] = i
                     cursor[2] = 0
@@ -178,6 +199,13 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
                 ey = buckets[slot, i, B_EY]
                 ex = buckets[slot, i, B_EX]
                 dv = buckets[slot, i, B_KEY]
+                if i + AHEAD < blen[slot]:
+                    ua = (int(buckets[slot, i + AHEAD, B_ROW]) + 1) * pw + int(buckets[slot, i + AHEAD, B_COL]) + 1
+                    for ub in (ua - pw, ua, ua + pw):
+                        prefetch(dist_at + 8 * ub)
+                        prefetch(where_at + 4 * ub)
+                        prefetch(flags_at + ub)
+                    prefetch(piv_at + 4 * ua)
                 i += 1
                 n_popped += 1
                 full = sy != sy          # a seed: every ray into the square
@@ -200,9 +228,8 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
                 # the centre, when its ray is among these: a real path of this length
                 if full or (ccw(sy, sx, cy, cx) >= 0.0 and ccw(cy, cx, ey, ex) >= 0.0):
                     old = dist[u]
-                    if dv < old or (dv == old and (lv < lab[u] or (lv == lab[u] and v < piv[u]))):
+                    if dv < old or (dv == old and (lv < plab[piv[u]] or (lv == plab[piv[u]] and v < piv[u]))):
                         dist[u] = dv
-                        lab[u] = lv
                         piv[u] = v
                 if not full and dv > dist[u] + SLACK:
                     n_pruned += 1       # v is no point's pivot in this square
@@ -315,36 +342,44 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
                     if key > dist[u2] + SLACK:
                         continue
                     # merge into the bundle for (u2, v) still waiting when the intervals
-                    # touch; (u2, v) always falls in the same bucket, whose table finds it
+                    # touch; (u2, v) always falls in the same bucket. ``where[u2]`` points
+                    # at the newest bundle queued for u2 (recognized on its record); one it
+                    # displaced while waiting is in its bucket's table, and u2 is CROWDED
                     kb = int(key * inv_w)
                     ps = kb & (N_SLOTS - 1)
-                    tkey = (np.int64(u2) << 32) | v
-                    h = slot_hash(u2, v, tmask)
+                    at = where[u2]
+                    wps = at & (N_SLOTS - 1)
+                    wj = at >> SLOT_BITS
+                    newest = (at >= 0 and wj < blen[wps] and buckets[wps, wj, B_ROW] == r2
+                              and buckets[wps, wj, B_COL] == c2)
                     j = -1
-                    while (table[ps, h, 1] >> 32) == kb:
-                        if table[ps, h, 0] == tkey:
-                            j = table[ps, h, 1] & 0xFFFFFFFF
-                            break
-                        h = (h + 1) & tmask
+                    if newest and wps == slot and wj < i:
+                        newest = False      # already processed
+                        if buckets[wps, wj, B_PIV] == v:
+                            n_late += 1     # these rays go apart
+                    if newest and wps == ps and buckets[wps, wj, B_PIV] == v:
+                        j = wj
+                    elif flags[u2] & CROWDED:
+                        j = recall(table, ps, kb, u2, v)
+                        if ps == slot and j >= 0 and j < i:
+                            n_late += 1
+                            j = -1
                     if j >= 0:
-                        if ps == slot and j < i:
-                            n_late += 1     # already processed: these rays go apart
-                        else:
-                            oy = buckets[ps, j, B_SY]
-                            ox = buckets[ps, j, B_SX]
-                            qy = buckets[ps, j, B_EY]
-                            qx = buckets[ps, j, B_EX]
-                            # the union is an interval when each starts no later than the other ends
-                            if ccw(s2y, s2x, qy, qx) >= 0.0 and ccw(oy, ox, e2y, e2x) >= 0.0:
-                                if ccw(s2y, s2x, oy, ox) >= 0.0:
-                                    buckets[ps, j, B_SY] = s2y
-                                    buckets[ps, j, B_SX] = s2x
-                                if ccw(qy, qx, e2y, e2x) >= 0.0:
-                                    buckets[ps, j, B_EY] = e2y
-                                    buckets[ps, j, B_EX] = e2x
-                                n_merged += 1
-                                continue
-                            n_disjoint += 1
+                        oy = buckets[ps, j, B_SY]
+                        ox = buckets[ps, j, B_SX]
+                        qy = buckets[ps, j, B_EY]
+                        qx = buckets[ps, j, B_EX]
+                        # the union is an interval when each starts no later than the other ends
+                        if ccw(s2y, s2x, qy, qx) >= 0.0 and ccw(oy, ox, e2y, e2x) >= 0.0:
+                            if ccw(s2y, s2x, oy, ox) >= 0.0:
+                                buckets[ps, j, B_SY] = s2y
+                                buckets[ps, j, B_SX] = s2x
+                            if ccw(qy, qx, e2y, e2x) >= 0.0:
+                                buckets[ps, j, B_EY] = e2y
+                                buckets[ps, j, B_EX] = e2x
+                            n_merged += 1
+                            continue
+                        n_disjoint += 1
                     n = blen[ps]
                     buckets[ps, n, B_ROW] = r2
                     buckets[ps, n, B_COL] = c2
@@ -355,12 +390,19 @@ def flood(free, pw, flags, cid, dist, lab, piv, py, px, D, plab, parent, pstate,
                     buckets[ps, n, B_EX] = e2x
                     buckets[ps, n, B_KEY] = key
                     blen[ps] = n + 1
-                    table[ps, h, 0] = tkey           # the table points at the newest bundle
-                    table[ps, h, 1] = (np.int64(kb) << 32) | n
+                    if newest:
+                        # the waiting one stays findable through its bucket's table
+                        t = remember(table, tlen, wps, cur + ((wps - cur) & (N_SLOTS - 1)), u2,
+                                     int(buckets[wps, wj, B_PIV]), wj)
+                        if t > tfullest:
+                            tfullest = t
+                        flags[u2] |= CROWDED
+                    where[u2] = (n << SLOT_BITS) | ps
                     n_pushed += 1
                     if n + 1 > fullest:
                         fullest = n + 1
             blen[slot] = 0
+            tlen[slot] = 0
             phase = 1
             ci = 0
         # the bucket is drained: corners whose value + 0.70712 lies in it are final; their

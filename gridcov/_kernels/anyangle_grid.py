@@ -13,6 +13,10 @@ import math
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 FREE = np.uint8(1)
 # convex corners of a cell: its top-left, top-right, bottom-left and bottom-right vertex
@@ -22,6 +26,7 @@ CORNER_BL = np.uint8(8)
 CORNER_BR = np.uint8(16)
 CORNER_BITS = np.uint8(30)
 PROBE = np.uint8(32)     # the cell holds points whose exact distance is asked for
+CROWDED = np.uint8(64)   # bundles of two pivots waited for the cell at once (see ``where``)
 
 # Pivot states.
 REACHED = np.uint8(1)
@@ -32,6 +37,8 @@ N_SLOTS = 8             # live buckets: a push lands at most 2.3 cells (5 bucket
 SLACK = 1.41422         # 2 x half-diagonal of a cell, rounded up: the pruning margin
 CORNER_REACH = 0.70712  # half-diagonal rounded up: how far below its key a bundle reaches
 MARGIN = 8             # a processed bundle queues at most 4 bundles and lists 4 corners
+AHEAD = 12              # bundles between a prefetch of a bundle's cells and their use
+SLOT_BITS = 3           # where[u] = position << SLOT_BITS | slot of the newest bundle for u
 UNSET = np.int32(-1)
 
 # A queued bundle is one 64-byte record of float64: square row and column, pivot, the
@@ -50,6 +57,23 @@ STAT_CORNERS = 4       # corners finalized
 STAT_LATE = 5          # bundles for a (square, pivot) already processed in this bucket
 STAT_DISJOINT = 6      # bundles whose rays do not touch those of the one waiting
 N_STATS = 7
+
+
+@intrinsic
+def prefetch(typingctx, address):
+    """Ask for the cache line at ``address`` (int64) to be loaded, without waiting."""
+    sig = types.void(types.int64)
+
+    def codegen(context, builder, signature, args):
+        byte_ptr = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [byte_ptr, i32, i32, i32]),
+                                            "llvm.prefetch.p0")
+        # read, keep in all cache levels, data
+        builder.call(fn, [builder.inttoptr(args[0], byte_ptr), i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -176,21 +200,25 @@ def count_convex(free):
 
 
 @nb.njit(cache=True, nogil=True)
-def init_cells(dist, lab, piv, start, stop):
+def init_cells(dist, piv, where, start, stop):
     for p in range(start, stop):
         dist[p] = np.inf
-        lab[p] = -1
         piv[p] = -1
+        where[p] = -1
 
 
 @nb.njit(cache=True, nogil=True)
-def finalize(dist, lab, resolution, start, stop):
-    """Cells to metres in place: inf where unreached."""
+def finalize(dist, lab, piv, plab, resolution, start, stop):
+    """Cells to metres in place (inf where unreached) and their labels: their pivots'
+    (the flood keeps only the pivot, one array fewer in the cache)."""
     for p in range(start, stop):
-        if lab[p] < 0:
+        v = piv[p]
+        if v < 0:
             dist[p] = np.inf
+            lab[p] = -1
         else:
             dist[p] *= resolution
+            lab[p] = plab[v]
 
 
 @nb.njit(cache=True, nogil=True)

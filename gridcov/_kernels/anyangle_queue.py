@@ -1,5 +1,5 @@
 """The any-angle engine's queue: bundles' records in ring buckets, the per-bucket tables that
-find the bundle waiting for a (square, pivot), the first bundles of sites and corners, and
+find a bundle waiting for a (square, pivot) when ``where`` does not, the first bundles of sites and corners, and
 the bundles a half of a split map saved for the fix-up. See
 :mod:`gridcov._kernels.anyangle`."""
 
@@ -10,9 +10,9 @@ import math
 import numba as nb
 import numpy as np
 
-from .anyangle_grid import (B_COL, B_EX, B_EY, B_FIELDS, B_KEY, B_PIV, B_ROW, B_SX, B_SY, FINAL,
-                            MARGIN, N_SLOTS, STAT_CORNERS, STAT_MERGED, STAT_PUSHED, ccw, occupied,
-                            slot_hash, square_key)
+from .anyangle_grid import (B_COL, B_EX, B_EY, B_FIELDS, B_KEY, B_PIV, B_ROW, B_SX, B_SY, CROWDED,
+                            FINAL, MARGIN, N_SLOTS, SLOT_BITS, STAT_CORNERS, STAT_MERGED, STAT_PUSHED, ccw,
+                            occupied, slot_hash, square_key)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -113,58 +113,96 @@ def seed_sites(free, py, px, D, buckets, blen, stats, n_sites, r_lo, r_hi):
 
 
 @nb.njit(cache=True, nogil=True)
-def rebuild_tables(buckets, blen, table, pw, cur):
-    """Fill fresh (empty) tables from the queued bundles, after the buckets grew."""
+def remember(table, tlen, ps, kb, u, v, j):
+    """Note in bucket ``kb``'s table (slot ``ps``) that bundle ``j`` waits for (u, v):
+    done for a bundle that ``where`` no longer points at, so that it can still be found.
+    Returns the table's count of entries."""
     mask = table.shape[1] - 1
-    for ps in range(N_SLOTS):
-        kb = cur + ((ps - cur) & (N_SLOTS - 1))    # the absolute bucket the slot holds
-        for j in range(blen[ps]):
-            u = (int(buckets[ps, j, B_ROW]) + 1) * pw + int(buckets[ps, j, B_COL]) + 1
-            v = int(buckets[ps, j, B_PIV])
-            key = (np.int64(u) << 32) | v
-            h = slot_hash(u, v, mask)
-            while (table[ps, h, 1] >> 32) == kb and table[ps, h, 0] != key:
-                h = (h + 1) & mask
-            table[ps, h, 0] = key
-            table[ps, h, 1] = (np.int64(kb) << 32) | j
+    key = (np.int64(u) << 32) | v
+    h = slot_hash(u, v, mask)
+    while (table[ps, h, 1] >> 32) == kb and table[ps, h, 0] != key:
+        h = (h + 1) & mask
+    if (table[ps, h, 1] >> 32) != kb:
+        tlen[ps] += 1
+    table[ps, h, 0] = key
+    table[ps, h, 1] = (np.int64(kb) << 32) | j
+    return tlen[ps]
 
 
 @nb.njit(cache=True, nogil=True)
-def inject(inj, ii, pw, buckets, blen, table, slot, inv_w, stats):
+def recall(table, ps, kb, u, v):
+    """The position of the bundle noted for (u, v) in bucket ``kb`` (slot ``ps``), or -1."""
+    mask = table.shape[1] - 1
+    key = (np.int64(u) << 32) | v
+    h = slot_hash(u, v, mask)
+    while (table[ps, h, 1] >> 32) == kb:
+        if table[ps, h, 0] == key:
+            return table[ps, h, 1] & 0xFFFFFFFF
+        h = (h + 1) & mask
+    return -1
+
+
+@nb.njit(cache=True, nogil=True)
+def rebuild_tables(buckets, blen, where, table, tlen, pw, cur):
+    """Fill fresh (empty) tables, after they grew: every queued bundle that ``where`` does
+    not point at."""
+    for ps in range(N_SLOTS):
+        tlen[ps] = 0
+        kb = cur + ((ps - cur) & (N_SLOTS - 1))    # the absolute bucket the slot holds
+        for j in range(blen[ps]):
+            u = (int(buckets[ps, j, B_ROW]) + 1) * pw + int(buckets[ps, j, B_COL]) + 1
+            if where[u] != ((j << SLOT_BITS) | ps):
+                remember(table, tlen, ps, kb, u, int(buckets[ps, j, B_PIV]), j)
+
+
+@nb.njit(cache=True, nogil=True)
+def inject(inj, ii, pw, flags, buckets, blen, where, table, tlen, cur, i, inv_w, stats):
     """Queue saved bundle ``inj[ii]`` (from a half's flood) as any other: merged into the
-    one waiting for the same square and pivot when the intervals touch. Returns the
-    bucket's length."""
-    tmask = table.shape[1] - 1
-    u2 = (int(inj[ii, B_ROW]) + 1) * pw + int(inj[ii, B_COL]) + 1
+    one waiting for the same square and pivot when the intervals touch (found as the
+    flood finds it). ``cur``, ``i``: the bucket being drained and its next position.
+    Returns the bucket's length and the fullest table's count."""
+    rf = inj[ii, B_ROW]
+    cf = inj[ii, B_COL]
+    u2 = (int(rf) + 1) * pw + int(cf) + 1
     v = int(inj[ii, B_PIV])
     kb = int(inj[ii, B_KEY] * inv_w)
     ps = kb & (N_SLOTS - 1)
+    slot = cur & (N_SLOTS - 1)
     sy, sx, ey, ex = inj[ii, B_SY], inj[ii, B_SX], inj[ii, B_EY], inj[ii, B_EX]
-    tkey = (np.int64(u2) << 32) | v
-    h = slot_hash(u2, v, tmask)
-    while (table[ps, h, 1] >> 32) == kb:
-        if table[ps, h, 0] == tkey:
-            j = table[ps, h, 1] & 0xFFFFFFFF
-            oy, ox, qy, qx = buckets[ps, j, B_SY], buckets[ps, j, B_SX], buckets[ps, j, B_EY], buckets[ps, j, B_EX]
-            if ccw(sy, sx, qy, qx) >= 0.0 and ccw(oy, ox, ey, ex) >= 0.0:
-                if ccw(sy, sx, oy, ox) >= 0.0:
-                    buckets[ps, j, B_SY] = sy
-                    buckets[ps, j, B_SX] = sx
-                if ccw(qy, qx, ey, ex) >= 0.0:
-                    buckets[ps, j, B_EY] = ey
-                    buckets[ps, j, B_EX] = ex
-                stats[STAT_MERGED] += 1
-                return blen[ps]
-            break
-        h = (h + 1) & tmask
+    at = where[u2]
+    wps = at & (N_SLOTS - 1)
+    wj = at >> SLOT_BITS
+    newest = (at >= 0 and wj < blen[wps] and not (wps == slot and wj < i)
+              and buckets[wps, wj, B_ROW] == rf and buckets[wps, wj, B_COL] == cf)
+    j = -1
+    if newest and wps == ps and buckets[wps, wj, B_PIV] == v:
+        j = wj
+    elif flags[u2] & CROWDED:
+        j = recall(table, ps, kb, u2, v)
+        if ps == slot and j < i:
+            j = -1
+    if j >= 0:
+        oy, ox, qy, qx = buckets[ps, j, B_SY], buckets[ps, j, B_SX], buckets[ps, j, B_EY], buckets[ps, j, B_EX]
+        if ccw(sy, sx, qy, qx) >= 0.0 and ccw(oy, ox, ey, ex) >= 0.0:
+            if ccw(sy, sx, oy, ox) >= 0.0:
+                buckets[ps, j, B_SY] = sy
+                buckets[ps, j, B_SX] = sx
+            if ccw(qy, qx, ey, ex) >= 0.0:
+                buckets[ps, j, B_EY] = ey
+                buckets[ps, j, B_EX] = ex
+            stats[STAT_MERGED] += 1
+            return blen[ps], 0
     n = blen[ps]
     for f in range(B_FIELDS):
         buckets[ps, n, f] = inj[ii, f]
     blen[ps] = n + 1
-    table[ps, h, 0] = tkey
-    table[ps, h, 1] = (np.int64(kb) << 32) | n
+    t = 0
+    if newest:      # displaced from ``where``: noted in its table instead
+        t = remember(table, tlen, wps, cur + ((wps - cur) & (N_SLOTS - 1)), u2, int(buckets[wps, wj, B_PIV]), wj)
+        flags[u2] |= CROWDED
+    where[u2] = (n << SLOT_BITS) | ps
     stats[STAT_PUSHED] += 1
-    return n + 1
+    return n + 1, t
 
 
 @nb.njit(cache=True, nogil=True)
@@ -185,9 +223,15 @@ def new_buckets(capacity: int) -> np.ndarray:
     return np.empty((N_SLOTS, capacity + MARGIN, B_FIELDS))
 
 
-def new_tables(capacity: int) -> np.ndarray:
-    """Per-bucket hash tables, at most half full, empty (generation -1)."""
-    size = 1 << int(math.ceil(math.log2(2 * capacity + 16)))
+def table_size(capacity: int) -> int:
+    """Entries per bucket's table as first allocated: a few squares wait for two pivots'
+    bundles at once (where fronts meet), so a small table that stays in cache; it
+    grows when half full."""
+    return 1 << int(math.ceil(math.log2(max(2048, capacity // 4))))
+
+
+def new_tables(size: int) -> np.ndarray:
+    """Per-bucket hash tables of ``size`` entries, empty (generation -1)."""
     table = np.empty((N_SLOTS, size, 2), dtype=np.int64)
     table[:, :, 1] = -1 << 32
     return table
@@ -200,6 +244,5 @@ def queue_capacity(h: int, w: int, n_sites: int) -> int:
 
 def queue_bytes(capacity: int) -> int:
     """A flood's queue as first allocated: buckets, tables, corner lists, crossings."""
-    table = 1 << int(math.ceil(math.log2(2 * capacity + 16)))
-    return (N_SLOTS * (capacity + MARGIN) * B_FIELDS * 8 + N_SLOTS * table * 16
+    return (N_SLOTS * (capacity + MARGIN) * B_FIELDS * 8 + N_SLOTS * table_size(capacity) * 16
             + N_SLOTS * (max(256, capacity // 4) + 4 * MARGIN) * 4 + 1024 * B_FIELDS * 8)

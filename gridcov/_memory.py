@@ -38,7 +38,7 @@ from . import config
 from ._parallel import worker_count
 from .errors import InputError, MemoryLimitError, describe
 
-KERNEL_BYTES_PER_CELL = {"dijkstra": 12, "fmm": 14, "anyangle": 21}
+KERNEL_BYTES_PER_CELL = {"dijkstra": 12, "fmm": 14, "anyangle": 17}
 WAYPOINT_BYTES_PER_CELL = 16
 DENSITY_BYTES_PER_CELL = 8
 CALLABLE_DENSITY_BYTES_PER_CELL = 24  # cell-centre x and y grids, and the callable's output

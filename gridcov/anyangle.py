@@ -11,16 +11,16 @@ import numpy as np
 from . import config
 from ._kernels import anyangle, anyangle_grid as grid_pass, anyangle_queue as queue
 from ._kernels.anyangle_grid import (B_FIELDS, B_KEY, BUCKET_WIDTH, FINAL, MARGIN, N_SLOTS, N_STATS, PROBE,
-                                     REACHED, UNSET)
+                                     REACHED)
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 
 # Working memory, in bytes (see gridcov._memory): per padded cell during the flood the
-# distance (float64), pivot, corner id and newest bundle (int32 each) and flags (uint8),
-# then the distance, pivot and label; per pivot its position and value (3 float64),
-# label, parent, first corner (int32) and state (uint8), and one more copy of the written
-# ones (21 bytes) for the second half of a split map.
-BYTES_PER_CELL = 21
-BYTES_PER_PIVOT = 37
+# distance (float64), pivot and newest bundle (int32 each) and flags (uint8), then the
+# distance, pivot and label; per pivot its position and value (3 float64), label,
+# parent, first corner (int32), state (uint8) and a corner's cell index (int64), and one
+# more copy of the written ones (21 bytes) for the second half of a split map.
+BYTES_PER_CELL = 17
+BYTES_PER_PIVOT = 45
 SPLIT_BYTES_PER_PIVOT = 21
 
 
@@ -77,7 +77,7 @@ class Probes:
         self.pivot = np.full(len(pts), -1, dtype=np.int32)
 
 
-def flood_region(free, pw, flags, cid, dist, piv, where, pv, stats, n_sites, r_lo, r_hi, cut_row,
+def flood_region(free, pw, flags, corner_at, dist, piv, where, pv, stats, n_sites, r_lo, r_hi, cut_row,
                  fixup, inj, cinj, capacity, probes):
     """One flood (a whole map, a half, or the fix-up) with its own queue; returns the
     bundles it saved at the cut."""
@@ -94,7 +94,7 @@ def flood_region(free, pw, flags, cid, dist, piv, where, pv, stats, n_sites, r_l
     if not fixup:
         queue.seed_sites(free, pv.py, pv.px, pv.D, buckets, blen, stats, n_sites, r_lo, r_hi)
     cursor = np.zeros(6, dtype=np.int64)
-    while anyangle.flood(free, pw, flags, cid, dist, piv, pv.py, pv.px, pv.D, pv.plab, pv.parent, pv.pstate,
+    while anyangle.flood(free, pw, flags, corner_at, dist, piv, pv.py, pv.px, pv.D, pv.plab, pv.parent, pv.pstate,
                 pv.first, buckets, blen, where, table, tlen, clist, clen, cursor, inv_w, stats, n_sites,
                 float(r_lo), float(r_hi), float(cut_row), fixup, saved, nsaved, inj, cinj,
                 probes.cell, probes.gy, probes.gx, probes.value, probes.pivot):
@@ -205,19 +205,20 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     free = grid.free
     n_sites = len(pts)
     flags = np.empty(n_padded, dtype=np.uint8)
-    cid = np.empty(n_padded, dtype=np.int32)
-    cid[:pw] = UNSET          # vertex (i, j) lives at padded cell (i + 1, j + 1): row 0 and
-    cid[::pw] = UNSET         # column 0 hold none
-    vchunks = row_chunks(h + 1)                          # vertex rows 0..H
-    owned = map_chunks(lambda a, b: grid_pass.mark_vertices(free, cid, a, b), vchunks)
-    starts = n_sites + np.concatenate([[0], np.cumsum(owned)[:-1]]).astype(np.int64)
-    n_pivots = n_sites + int(np.sum(owned))
+    dist = np.empty(n_padded)
+    piv = np.empty(n_padded, dtype=np.int32)
+    where = np.empty(n_padded, dtype=np.int32)
+    pchunks = row_chunks(h + 2)                        # padded rows; row i + 1 holds vertex row i
+    owned = map_chunks(lambda a, b: grid_pass.prepare(free, flags, dist, piv, where, a, b), pchunks)
+    starts = n_sites + np.concatenate([[0], np.cumsum(owned)]).astype(np.int64)
+    n_pivots = int(starts[-1])
     py = np.empty(n_pivots)
     px = np.empty(n_pivots)
-    map_tasks(lambda k: grid_pass.number_vertices(cid, py, px, starts[k], pw, *vchunks[k]), range(len(vchunks)))
-    flags[:pw] = 0
-    flags[(h + 1) * pw:] = 0
-    map_chunks(lambda a, b: grid_pass.mark_cells(free, cid, flags, a, b), row_chunks(h))
+    corner_at = np.empty(n_pivots - n_sites, dtype=np.int64)
+    ends = map_tasks(lambda k: grid_pass.number_corners(flags, py, px, corner_at, starts[k], starts[k + 1], n_sites,
+                                                        pw, *pchunks[k]), range(len(pchunks)))
+    if list(ends) != list(starts[1:]):
+        raise RuntimeError("anyangle: the corners numbered are not the corners counted (a bug)")
     probes = Probes(grid, probe_points)
     flags[probes.cell] |= PROBE
     # sites in vertex coordinates: cell (r, c) spans [r, r + 1] x [c, c + 1]
@@ -235,11 +236,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     first = np.full(n_pivots, -1, dtype=np.int32)
     first[:n_sites] = np.arange(n_sites, dtype=np.int32)
     pv = Pivots(py, px, D, plab, parent, pstate, first)
-    dist = np.empty(n_padded)
-    piv = np.empty(n_padded, dtype=np.int32)
-    where = np.empty(n_padded, dtype=np.int32)
-    pchunks = [(a * pw, b * pw) for a, b in row_chunks(h + 2)]
-    map_chunks(lambda a, b: grid_pass.init_cells(dist, piv, where, a, b), pchunks)
+    cells = [(a * pw, b * pw) for a, b in pchunks]
     cap = queue.queue_capacity(h, w, n_sites)
     counters = np.zeros(N_STATS, dtype=np.int64)
     no_bundles = np.empty((0, B_FIELDS))
@@ -247,14 +244,14 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     if split is None:
         split = use_split(h, w) and not len(probes.value)
     if not split or h < 2:
-        flood_region(free, pw, flags, cid, dist, piv, where, pv, counters, n_sites, 0, h, -1, False,
+        flood_region(free, pw, flags, corner_at, dist, piv, where, pv, counters, n_sites, 0, h, -1, False,
                      no_bundles, no_corners, cap, probes)
     else:
         m = h // 2
         lower = pv.private_copy()
         part_stats = [np.zeros(N_STATS, dtype=np.int64) for _ in range(2)]
         halves = [(pv, 0, m, part_stats[0]), (lower, m, h, part_stats[1])]
-        saved = map_tasks(lambda t: flood_region(free, pw, flags, cid, dist, piv, where, t[0], t[3], n_sites,
+        saved = map_tasks(lambda t: flood_region(free, pw, flags, corner_at, dist, piv, where, t[0], t[3], n_sites,
                                                  t[1], t[2], m, False, no_bundles, no_corners, cap, probes),
                           halves)
         # corners: above the cut line the upper half's, below it the lower half's, on it both
@@ -269,17 +266,17 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
         cut = np.arange(k0, k1, dtype=np.int32)
         cut = cut[np.isfinite(D[k0:k1])]
         cut = cut[np.argsort(D[cut], kind="stable")]
-        flood_region(free, pw, flags, cid, dist, piv, where, pv, counters, n_sites, 0, h, -1, True,
+        flood_region(free, pw, flags, corner_at, dist, piv, where, pv, counters, n_sites, 0, h, -1, True,
                      inj, cut, cap, probes)
         counters += part_stats[0] + part_stats[1]
     waypoints = None
-    del flags, cid, where     # the flood's own: the labels and waypoints take their room
+    del flags, where          # the flood's own: the labels and waypoints take their room
     lab = np.empty(n_padded, dtype=np.int32)
-    map_chunks(lambda a, b: grid_pass.finalize(dist, lab, piv, plab, grid.resolution, a, b), pchunks)
+    map_chunks(lambda a, b: grid_pass.finalize(dist, lab, piv, plab, grid.resolution, a, b), cells)
     if want_waypoints:
         waypoints = np.zeros((2, n_padded))
         map_chunks(lambda a, b: grid_pass.first_waypoints(piv, lab, first, py, px, pw, n_sites, waypoints, a, b),
-                   pchunks)
+                   cells)
     back = np.empty_like(probes.order)
     back[probes.order] = np.arange(len(back))
     probes.value, probes.pivot = probes.value[back] * grid.resolution, probes.pivot[back]

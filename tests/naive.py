@@ -463,6 +463,12 @@ def _convex_corners(occ):
     return out
 
 
+def convex_corners(free) -> np.ndarray:
+    """(n, 2) vertex coordinates (row, col) of the convex corners in raster order: grid
+    vertices with exactly one occupied cell among the four around them."""
+    return _convex_corners(np.pad(~np.asarray(free, bool), 1, constant_values=True))
+
+
 @_nb.njit(cache=True)
 def _corner_dijkstra(occ, sites, corners, upper):
     """Exact distances and nearest-site labels of the corners: Dijkstra over the

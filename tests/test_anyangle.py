@@ -14,7 +14,7 @@ from gridcov import anyangle
 from gridcov._kernels import anyangle_grid as counters
 
 from conftest import MAPS
-from naive import anyangle_oracle, segment_free, segment_is_free
+from naive import anyangle_oracle, convex_corners, segment_free, segment_is_free
 
 
 def sites_world(grid, rc):
@@ -403,3 +403,22 @@ def test_tables_that_grow_find_the_same_bundles(monkeypatch):
             got = flood_counts(grid, sites, split)
         for a, b in zip(got, want):
             np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=60, deadline=None)
+@given(maps_and_sites(max_side=24), st.integers(1, 5))
+def test_corners_and_flags_are_found_in_any_row_chunks(case, chunk_rows):
+    """The one pass that sets the cells up, on row chunks of any size (the boundaries fall
+    between a cell's top and bottom vertex rows): its corners are the oracle's, in raster
+    order, and every distance is the same as on one chunk."""
+    free, rc = case
+    grid = GridMap(free, resolution=0.1, origin=(1.0, -2.0))
+    sites = sites_world(grid, rc)
+    whole = anyangle.solve(grid, sites)
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(gridcov.config, "REDUCTION_CHUNK_ROWS", chunk_rows)
+        chunked = anyangle.solve(grid, sites)
+    corners = np.column_stack([chunked.pivots.py[len(rc):], chunked.pivots.px[len(rc):]])
+    np.testing.assert_array_equal(corners, convex_corners(free))
+    np.testing.assert_array_equal(chunked.distance, whole.distance)
+    np.testing.assert_array_equal(chunked.labels, whole.labels)

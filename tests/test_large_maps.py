@@ -106,8 +106,8 @@ def test_partition_memory_within_documented_figure():
     assert per_cell["dijkstra"] == pytest.approx(12 + 8, abs=1.5)
     assert per_cell["fmm"] == pytest.approx(14 + 8, abs=1.5)
     assert per_cell["dijkstra+waypoints"] == pytest.approx(12 + 16 + 8, abs=1.5)
-    # any-angle: 21 bytes, bucket queues of a few megabytes, a handful of corners here
-    assert per_cell["anyangle"] == pytest.approx(21 + 8, abs=5)
+    # any-angle: 17 bytes, bucket queues of a few megabytes, a handful of corners here
+    assert per_cell["anyangle"] == pytest.approx(17 + 8, abs=5)
     assert per_cell["anyangle"] <= 40
 
 

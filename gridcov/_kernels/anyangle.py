@@ -103,7 +103,7 @@ def _flush(stats, popped, pushed, merged, pruned, late, disjoint):
 
 
 @nb.njit(cache=True, nogil=True)
-def flood(free, pw, flags, cid, dist, piv, py, px, D, plab, parent, pstate, first,
+def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate, first,
           buckets, blen, where, table, tlen, clist, clen, cursor, inv_w, stats, n_sites,
           r_lo, r_hi, cut_row, fixup, saved, nsaved, inj, cinj, pcell, pgy, pgx, pval, ppiv):
     """Run the queue until it is empty (returns 0) or a bucket, corner list or crossing
@@ -258,7 +258,7 @@ def flood(free, pw, flags, cid, dist, piv, py, px, D, plab, parent, pstate, firs
                             bit, ky, kx, vi = CORNER_BR, by, rx, u + pw + 1
                         if not (f & bit):
                             continue
-                        k = cid[vi]
+                        k = n_sites + np.searchsorted(corner_at, vi)
                         if k == v:
                             continue
                         if not (full or (ccw(sy, sx, ky, kx) >= 0.0 and ccw(ky, kx, ey, ex) >= 0.0)):

@@ -39,7 +39,6 @@ CORNER_REACH = 0.70712  # half-diagonal rounded up: how far below its key a bund
 MARGIN = 8             # a processed bundle queues at most 4 bundles and lists 4 corners
 AHEAD = 12              # bundles between a prefetch of a bundle's cells and their use
 SLOT_BITS = 3           # where[u] = position << SLOT_BITS | slot of the newest bundle for u
-UNSET = np.int32(-1)
 
 # A queued bundle is one 64-byte record of float64: square row and column, pivot, the
 # interval's start and end directions (relative to the pivot; NaN start: all rays), and
@@ -102,77 +101,76 @@ def slot_hash(u, v, mask):
 
 
 @nb.njit(cache=True, nogil=True)
-def mark_vertices(free, cid, row_start, row_stop):
-    """Vertex rows [row_start, row_stop) (0..H): cid = 0 on convex vertices, -1 elsewhere
-    (vertex (i, j) is stored at the padded index of cell (i, j)). Returns how many."""
+def convex_row(free, i, out):
+    """out[j] = vertex (i, j) is a convex corner: one occupied cell among the four around
+    it, for j = 0..W (uint8). Outside the map is occupied, so vertices on the border never
+    are; inside, branch-free sums over two rows."""
+    h, w = free.shape
+    out[0] = 0
+    out[w] = 0
+    if i <= 0 or i >= h:
+        out[1:w] = 0
+        return
+    up = free[i - 1]
+    down = free[i]
+    for j in range(1, w):
+        out[j] = (np.uint8(up[j - 1]) + np.uint8(up[j]) + np.uint8(down[j - 1]) + np.uint8(down[j])) == 3
+
+
+@nb.njit(cache=True, nogil=True)
+def prepare(free, flags, dist, piv, where, row_start, row_stop):
+    """Padded rows [row_start, row_stop) (0..H+1), in one pass: the cells' initial state,
+    their flags (FREE and which of their four vertices are convex corners; 0 on obstacles
+    and the padding) and how many convex vertices these rows hold (vertex (i, j) lives at
+    padded cell (i + 1, j + 1))."""
     h, w = free.shape
     pw = w + 2
     count = 0
-    for i in range(row_start, row_stop):
-        base = (i + 1) * pw + 1
-        up = i - 1 >= 0
-        down = i < h
-        a = True      # cell (i - 1, j - 1) occupied (outside the map is)
-        b = True      # cell (i, j - 1)
-        for j in range(w + 1):
-            if j < w:
-                cu = not (up and free[i - 1, j])
-                cd = not (down and free[i, j])
-            else:
-                cu = True
-                cd = True
-            if int(a) + int(cu) + int(b) + int(cd) == 1:
-                cid[base + j] = 0
-                count += 1
-            else:
-                cid[base + j] = -1
-            a = cu
-            b = cd
+    top = np.empty(w + 1, dtype=np.uint8)
+    bottom = np.empty(w + 1, dtype=np.uint8)
+    convex_row(free, max(row_start - 1, 0), top)
+    for pr in range(row_start, row_stop):
+        base = pr * pw
+        dist[base: base + pw] = np.inf
+        piv[base: base + pw] = -1
+        where[base: base + pw] = -1
+        r = pr - 1                       # map row of these cells, vertex row of their tops
+        if r < 0 or r >= h:
+            for q in range(base, base + pw):
+                flags[q] = 0
+            if r == h:
+                count += np.count_nonzero(top)
+            continue
+        convex_row(free, r + 1, bottom)
+        count += np.count_nonzero(top)
+        flags[base] = 0
+        flags[base + pw - 1] = 0
+        row = free[r]
+        for c in range(w):      # branch-free: FREE and the corner bits, or 0 on an obstacle
+            flags[base + c + 1] = np.uint8(row[c]) * (FREE | (top[c] * CORNER_TL) | (top[c + 1] * CORNER_TR)
+                                                      | (bottom[c] * CORNER_BL) | (bottom[c + 1] * CORNER_BR))
+        top, bottom = bottom, top
     return count
 
 
 @nb.njit(cache=True, nogil=True)
-def number_vertices(cid, py, px, first_id, pw, row_start, row_stop):
-    """Give the convex vertices of rows [row_start, row_stop) consecutive pivot ids from
-    ``first_id`` in raster order and write their positions."""
+def number_corners(flags, py, px, corner_at, first_id, stop_id, n_sites, pw, row_start, row_stop):
+    """Give the convex vertices of padded rows [row_start, row_stop) consecutive pivot ids
+    from ``first_id`` (to ``stop_id``, as counted) in raster order: their positions, and
+    their padded indices in ``corner_at`` (so ascending; pivot k's at corner_at[k -
+    n_sites]). A convex vertex is the top-left corner of the free cell below-right of it,
+    or else the bottom-left one of the cell above that. Returns the id after the last."""
     k = first_id
-    for i in range(row_start, row_stop):
-        base = (i + 1) * pw + 1
-        for j in range(pw - 1):
-            if cid[base + j] == 0:
-                cid[base + j] = k
-                py[k] = i
-                px[k] = j
+    for pr in range(row_start, row_stop):
+        base = pr * pw
+        for q in range(base + 1, base + pw - 1):
+            if (flags[q] & CORNER_TL) or (pr > 0 and (flags[q - pw] & CORNER_BL)):
+                if k < stop_id:
+                    py[k] = pr - 1
+                    px[k] = q - base - 1
+                    corner_at[k - n_sites] = q
                 k += 1
     return k
-
-
-@nb.njit(cache=True, nogil=True)
-def mark_cells(free, cid, flags, row_start, row_stop):
-    """Flags of the cells of map rows [row_start, row_stop): FREE and which of their four
-    vertices are convex corners; obstacles and the padding columns get 0."""
-    h, w = free.shape
-    pw = w + 2
-    for r in range(row_start, row_stop):
-        base = (r + 1) * pw
-        flags[base] = 0
-        flags[base + pw - 1] = 0
-        top = (r + 1) * pw + 1       # vertex (r, 0)
-        bot = top + pw               # vertex (r + 1, 0)
-        for c in range(w):
-            if not free[r, c]:
-                flags[base + c + 1] = 0
-                continue
-            f = FREE
-            if cid[top + c] >= 0:
-                f |= CORNER_TL
-            if cid[top + c + 1] >= 0:
-                f |= CORNER_TR
-            if cid[bot + c] >= 0:
-                f |= CORNER_BL
-            if cid[bot + c + 1] >= 0:
-                f |= CORNER_BR
-            flags[base + c + 1] = f
 
 
 @nb.njit(cache=True, nogil=True)
@@ -197,14 +195,6 @@ def count_convex(free):
             a = cu
             b = cd
     return n
-
-
-@nb.njit(cache=True, nogil=True)
-def init_cells(dist, piv, where, start, stop):
-    for p in range(start, stop):
-        dist[p] = np.inf
-        piv[p] = -1
-        where[p] = -1
 
 
 @nb.njit(cache=True, nogil=True)

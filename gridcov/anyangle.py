@@ -10,7 +10,7 @@ import numpy as np
 
 from . import config
 from ._kernels import anyangle, anyangle_grid as grid_pass, anyangle_queue as queue
-from ._kernels.anyangle_grid import (B_FIELDS, B_KEY, BUCKET_WIDTH, FINAL, MARGIN, N_SLOTS, N_STATS, PROBE,
+from ._kernels.anyangle_grid import (B_FIELDS, B_KEY, B_ROW, BUCKET_WIDTH, FINAL, MARGIN, N_SLOTS, N_STATS, PROBE,
                                      REACHED)
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 
@@ -248,27 +248,37 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
                      no_bundles, no_corners, cap, probes)
     else:
         m = h // 2
-        lower = pv.private_copy()
-        part_stats = [np.zeros(N_STATS, dtype=np.int64) for _ in range(2)]
-        halves = [(pv, 0, m, part_stats[0]), (lower, m, h, part_stats[1])]
-        saved = map_tasks(lambda t: flood_region(free, pw, flags, corner_at, dist, piv, where, t[0], t[3], n_sites,
-                                                 t[1], t[2], m, False, no_bundles, no_corners, cap, probes),
-                          halves)
+        part_stats = [np.zeros(N_STATS, dtype=np.int64) for _ in range(4)]
         # corners: above the cut line the upper half's, below it the lower half's, on it both
         corner_rows = py[n_sites:]
         k0 = n_sites + int(np.searchsorted(corner_rows, m, side="left"))
         k1 = n_sites + int(np.searchsorted(corner_rows, m, side="right"))
-        for name in ("D", "plab", "parent", "pstate", "first"):
-            getattr(pv, name)[k1:] = getattr(lower, name)[k1:]
-        queue.merge_cut_corners(k0, k1, D, plab, parent, pstate, lower.D, lower.plab, lower.parent, lower.pstate)
-        inj = np.concatenate(saved)
-        inj = inj[np.argsort(inj[:, B_KEY], kind="stable")]
+
+        def halves(lower, inj_upper, inj_lower, fixup, stats):
+            """Both halves at once (the lower one on its own pivot arrays), then their
+            corners joined into ``pv``; returns the bundles they saved at the cut."""
+            tasks = [(pv, 0, m, inj_upper, stats[0]), (lower, m, h, inj_lower, stats[1])]
+            saved = map_tasks(lambda t: flood_region(free, pw, flags, corner_at, dist, piv, where, t[0], t[4],
+                                                     n_sites, t[1], t[2], m, fixup, t[3], no_corners, cap, probes),
+                              tasks)
+            for name in ("D", "plab", "parent", "pstate", "first"):
+                getattr(pv, name)[k1:] = getattr(lower, name)[k1:]
+            queue.merge_cut_corners(k0, k1, D, plab, parent, pstate, lower.D, lower.plab, lower.parent, lower.pstate)
+            inj = np.concatenate(saved)
+            return inj[np.argsort(inj[:, B_KEY], kind="stable")]
+
+        inj = halves(pv.private_copy(), no_bundles, no_bundles, False, part_stats[:2])
+        # the paths the cut broke, continued on both halves again (the fix-up's rules: a
+        # corner may be finalized again), and what crosses back, with the corners on the
+        # cut line, by one fix-up flood over the whole map
+        into_upper = inj[:, B_ROW] < m
+        inj = halves(pv.private_copy(), inj[into_upper], inj[~into_upper], True, part_stats[2:])
         cut = np.arange(k0, k1, dtype=np.int32)
         cut = cut[np.isfinite(D[k0:k1])]
         cut = cut[np.argsort(D[cut], kind="stable")]
         flood_region(free, pw, flags, corner_at, dist, piv, where, pv, counters, n_sites, 0, h, -1, True,
                      inj, cut, cap, probes)
-        counters += part_stats[0] + part_stats[1]
+        counters += np.sum(part_stats, axis=0)
     waypoints = None
     del flags, where          # the flood's own: the labels and waypoints take their room
     lab = np.empty(n_padded, dtype=np.int32)

@@ -422,3 +422,19 @@ def test_corners_and_flags_are_found_in_any_row_chunks(case, chunk_rows):
     np.testing.assert_array_equal(corners, convex_corners(free))
     np.testing.assert_array_equal(chunked.distance, whole.distance)
     np.testing.assert_array_equal(chunked.labels, whole.labels)
+
+
+@settings(max_examples=80, deadline=None)
+@given(maps_and_sites(max_side=28, max_sites=9))
+def test_two_halves_and_their_fix_ups_give_the_one_core_result(case):
+    """The split flood (both halves, both halves again on what the cut broke, one fix-up
+    of what crosses back and of the corners on the cut line) is the one-core flood to the
+    bit: distances, labels, pivots."""
+    free, rc = case
+    grid = GridMap(free, resolution=0.1, origin=(1.0, -2.0))
+    sites = sites_world(grid, rc)
+    one = anyangle.run(grid, sites, True, split=False)
+    two = anyangle.run(grid, sites, True, split=True)
+    for a, b in zip(one[:3], two[:3]):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(one[3].pivot, two[3].pivot)

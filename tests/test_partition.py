@@ -437,12 +437,22 @@ def test_queue_resumes_where_its_buckets_filled(case, radius):
     # a tie met by a diagonal step
     ([[1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 0]], [[0, 0], [4, 1], [0, 1]]),
 ])
-def test_tie_reached_first_from_the_higher_index(free, cells):
+@pytest.mark.parametrize("turn", range(8))
+def test_tie_reached_first_from_the_higher_index(free, cells, turn):
     """A cell as far from two sites along paths of equal step counts, reached first from
     the higher index: the tie rule must still give it the lower one, as scipy's per-site
     distances say (cases found by search: in most maps the queue meets the lower index
-    first, so random maps rarely test the rule)."""
+    first, so random maps rarely test the rule). Each case is taken in the eight turns
+    and mirrors of the square, so that the tie is met along every direction of step."""
     free, cells = np.array(free, bool), np.array(cells)
+    index = np.arange(free.size).reshape(free.shape)   # where each cell goes
+
+    def turned(a):
+        return np.rot90(a.T if turn >= 4 else a, turn % 4)
+
+    flat_cells = cells[:, 0] * free.shape[1] + cells[:, 1]
+    free, index = turned(free), turned(index)
+    cells = np.array([np.argwhere(index == i)[0] for i in flat_cells])
     grid = GridMap(free, resolution=1.0)
     part = geodesic_voronoi(grid, grid.cell_to_world(cells))
     _, best, labels, _ = oracle(free, cells, 1.0)

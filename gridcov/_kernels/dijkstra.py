@@ -33,7 +33,6 @@ MAX_SHIFT = 44
 UNREACHED = np.int64(np.iinfo(np.int64).max)
 OBSTACLE_DIST = np.int64(-1)
 _BUCKET_MARGIN = 8  # a popped cell pushes at most 8 entries
-_NOT_TRACKED = (np.zeros(0, dtype=np.uint8), np.zeros((0, 4), dtype=np.int64))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -113,7 +112,7 @@ def _record_change(affected, gained, labels, u, lab, upw, pw):
 
 @nb.njit(cache=True, nogil=True)
 def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-         waypoint, site_rc, want_waypoints, row0, col0, affected, gained, limit):
+         waypoint, site_rc, row0, col0, affected, gained, limit):
     """Run the bucket queue from ``seeds`` until it is empty (returns 0) or a bucket is
     nearly full (returns 1; enlarge ``buckets`` and call again: ``cursor`` holds where to
     resume).
@@ -126,21 +125,23 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
     when the cells after it were settled before, as in an incremental update).
 
     ``cursor`` = [current bucket, position in it, empty buckets in a row, next seed].
-    With ``want_waypoints``, ``waypoint[:, v]`` receives the (row, col) of the first
+    Unless ``waypoint`` is None, ``waypoint[:, v]`` receives the (row, col) of the first
     waypoint of v's shortest path from its site (see ``_first_waypoint_at``; ``site_rc``
     holds the sites' positions in cell coordinates). On a window of a larger map whose
     cell (0, 0) is the map's (row0, col0), ``site_rc`` and the waypoints are the map's.
 
     ``affected`` (one flag per label) and ``gained`` (per label: min row, max row, min
-    col, max col, padded) record what the queue changed, when ``affected`` is not empty:
+    col, max col, padded) record what the queue changed, unless they are None:
     every label a cell was taken from or given to is flagged, and each cell given to a
     label widens that label's box (an incremental update then redoes those labels'
     moments alone; see gridcov.incremental).
 
     ``limit`` (fixed point) is the cutoff of range-limited cells: no cell gets a distance
     above it, so the fronts stop there and the work falls with it.
+
+    None is a type to numba: without waypoints or tracking, their code is not compiled
+    into the loop at all (a fresh partition's queue is then 1.15x faster, measured).
     """
-    track = affected.shape[0] > 0
     cap = buckets.shape[1] - _BUCKET_MARGIN
     # unsigned cell and bucket indices: numba checks every signed index for a negative
     # value to wrap around, which costs 15-20 % here (measured)
@@ -205,7 +206,7 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             if (dv >> shift) != cur:
                 continue
             lab = labels[v]
-            if want_waypoints:
+            if waypoint is not None:
                 _first_waypoint_at(np.int64(v), lab, dv, pw, one, diagonal, dist, labels, waypoint,
                                    site_rc, row0, col0)
             if dv + one > limit:       # cutoff: no step from v stays within it
@@ -216,22 +217,65 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             de = dist[v + one_step]
             ds = dist[south]
             dw = dist[v - one_step]
+            # the eight steps spelled out: as loops over tuples of neighbours the
+            # queue was 1.2-1.5x slower (measured), one branch for all directions
             nd = dv + one
-            for u, du in ((north, dn), (v + one_step, de), (south, ds), (v - one_step, dw)):
-                if nd < du:
-                    if track:   # what changed, for the update's moments
-                        _record_change(affected, gained, labels, u, lab, upw, pw)
-                    dist[u] = nd
-                    labels[u] = lab
-                    buckets[next1, np.uint64(n1)] = u
-                    n1 += 1
-                elif nd == du and lab < labels[u]:
-                    if track:   # what changed, for the update's moments
-                        _record_change(affected, gained, labels, u, lab, upw, pw)
-                    labels[u] = lab
-                    if push_ties:
-                        buckets[next1, np.uint64(n1)] = u
-                        n1 += 1
+            u = north
+            if nd < dn:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == dn and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
+            u = v + one_step
+            if nd < de:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == de and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
+            u = south
+            if nd < ds:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == ds and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
+            u = v - one_step
+            if nd < dw:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == dw and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
             if dv + diagonal > limit:  # cutoff
                 continue
             # diagonals: only where both orthogonal cells beside the step are free
@@ -244,24 +288,66 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             fe = de >= 0
             fs = ds >= 0
             fw = dw >= 0
-            for u, ok in ((north + one_step, fn and fe), (south + one_step, fs and fe),
-                          (south - one_step, fs and fw), (north - one_step, fn and fw)):
-                if ok:
-                    du = dist[u]
-                    if nd < du:
-                        if track:   # what changed, for the update's moments
-                            _record_change(affected, gained, labels, u, lab, upw, pw)
-                        dist[u] = nd
-                        labels[u] = lab
-                        buckets[row, np.uint64(n)] = u
-                        n += 1
-                    elif nd == du and lab < labels[u]:
-                        if track:   # what changed, for the update's moments
-                            _record_change(affected, gained, labels, u, lab, upw, pw)
-                        labels[u] = lab
-                        if push_ties:
-                            buckets[row, np.uint64(n)] = u
-                            n += 1
+            u = north + one_step
+            du = dist[u] if fn and fe else OBSTACLE_DIST
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
+            u = south + one_step
+            du = dist[u] if fs and fe else OBSTACLE_DIST
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
+            u = south - one_step
+            du = dist[u] if fs and fw else OBSTACLE_DIST
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
+            u = north - one_step
+            du = dist[u] if fn and fw else OBSTACLE_DIST
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
             n1 += (n - start) * (1 - later)
             n2 += (n - start) * later
         blen[next1] = n1
@@ -352,10 +438,8 @@ def run_queue(dist, labels, pw, shift, seeds, seed_keys, push_ties, waypoint, si
     ``gained`` record what changed (see ``grow``), when given; ``limit``: its cutoff."""
     buckets, blen = bucket_store(capacity, dist.shape[0])
     cursor = np.zeros(4, dtype=np.int64)
-    if affected is None:
-        affected, gained = _NOT_TRACKED
     while grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
-               waypoint, site_rc, want_waypoints, row0, col0, affected, gained, limit):
+               waypoint if want_waypoints else None, site_rc, row0, col0, affected, gained, limit):
         buckets = enlarge(buckets)
 
 

@@ -49,7 +49,9 @@ MEASURE = textwrap.dedent("""
     # compile and warm every kernel on a small map first: compiling is not the partition
     small = gridcov.GridMap(np.ones((40, 40), bool), 0.05)
     for method in ("dijkstra", "fmm", "anyangle"):
-        gridcov.geodesic_voronoi(small, [[0.5, 0.5], [1.5, 1.2]], method=method, first_waypoints=True).cost
+        for waypoints in (True, False):   # kernels compile apart for each (numba types None)
+            gridcov.geodesic_voronoi(small, [[0.5, 0.5], [1.5, 1.2]], method=method,
+                                     first_waypoints=waypoints).cost
     out = {}
 """)
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernels import common
+from ._kernels import common, search
 from .assignment import Assignment, Drive, assign_goals, drive, geodesic_distance_matrix, shortest_path
 from ._validate import choice, positive_int, readonly, seed_rng
 from .choices import METHODS, OBJECTIVES, SEEDING_MODES
@@ -280,23 +280,24 @@ def removal_costs(part: Partition) -> np.ndarray:
     robot (inf where no other robot can reach the cell). One pass for all robots. Exact
     for Dijkstra partitions; for fast marching an upper estimate (d2 is grown on the
     grid from the cell's boundary)."""
-    d2 = second_distances(part)
-    lab = part.labels
-    d1 = part.distance
-    inside = lab >= 0
-    rise = np.where(inside, part.density * (np.where(np.isfinite(d2), d2, 0.0) ** 2 - np.where(inside, d1, 0.0) ** 2), 0.0)
-    out = np.bincount(lab[inside], weights=rise[inside], minlength=part.n_sites) * part.grid.cell_area
-    unreachable = inside & ~np.isfinite(d2) & (part.density > 0)
-    out[np.unique(lab[unreachable])] = np.inf
+    out = np.zeros(part.n_sites)
+    unreachable = np.zeros(part.n_sites, dtype=np.bool_)
+    search.removal_sums(part.flat_labels, part.flat_distance, _second_distances_flat(part),
+                        np.ascontiguousarray(part.density, dtype=np.float64), part.padded_width, out, unreachable)
+    out *= part.grid.cell_area
+    out[unreachable] = np.inf
     out[part.mass == 0] = 0.0
     return out
 
 
 def second_distances(part: Partition) -> np.ndarray:
     """(H, W) metres from each cell to the nearest robot other than its own."""
+    return common.crop(_second_distances_flat(part), part.grid.shape).copy()
+
+
+def _second_distances_flat(part: Partition) -> np.ndarray:
     from ._kernels import reduce
 
-    h, w = part.grid.shape
     pw = part.padded_width
     labels = part.flat_labels
     dist = part.flat_distance
@@ -310,7 +311,7 @@ def second_distances(part: Partition) -> np.ndarray:
     blen = np.zeros(4, dtype=np.int64)
     reduce.second_distance(labels, dist, pw, part.grid.resolution, cells[:count][order],
                            keys[:count][order], out, buckets, blen)
-    return common.crop(out, (h, w)).copy()
+    return out
 
 
 def split_cell(part: Partition, j: int):

@@ -41,7 +41,7 @@ import sys
 import numpy as np
 
 from . import config
-from ._kernels import common, dijkstra, incremental, reduce
+from ._kernels import common, dijkstra, incremental, reduce, search
 from ._parallel import map_tasks, worker_count
 from .moments import aligned_row_chunks, chunk_sums, combined
 from ._validate import readonly
@@ -291,6 +291,11 @@ class SiteDistances:
         """Metres from the cells at ``flat`` (see :meth:`flat`), all reachable from a site,
         to their nearest site (as ``geodesic_voronoi(...).distance`` gives them)."""
         return self._dist.take(flat).astype(np.float64) * (self.grid.resolution / 2.0 ** self._shift)
+
+    def scores(self, flat: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
+        """``out = weights * d * d``, d = :meth:`metres` at ``flat`` (seeding's phi d^2),
+        in one pass."""
+        search.seeding_scores(self._dist, flat, self.grid.resolution / 2.0 ** self._shift, weights, out)
 
 
 def _free_spans(free: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ import warnings
 
 import numpy as np
 
+from ._kernels import search
 from ._validate import as_points, choice, positive_int, renamed_arguments, seed_rng
 from .choices import SEEDING_MODES, START_MODES
 from .density import as_density
@@ -186,15 +187,17 @@ def seeded_start(grid: GridMap, n: int, mode: str, *, rng, component: np.ndarray
     chosen = [first]
     nearest = SiteDistances(sub)   # each new site lowers the distances from its own cell only
     flat = nearest.flat(cells)
+    score, cdf = np.empty(len(cells)), np.empty(len(cells))
     for _ in range(1, n):
         nearest.add(chosen[-1])
-        d = nearest.metres(flat)
-        score = weights * d * d
+        nearest.scores(flat, weights, score)      # phi d^2, as weights * d * d
         if mode == "kmeans++":
             total = score.sum()
             if total <= 0:  # every cell holds a site already
                 raise InputError(f"robots: {n} robots do not fit on the {len(cells)} cells with mass")
-            chosen.append(cells[rng.choice(len(cells), p=score / total)])
+            # rng.choice(len(cells), p=score / total) in one pass: the same uniform draw
+            # and the same cumulative sums, without the probability arrays
+            chosen.append(cells[search.draw_index(score, total, rng.random(), cdf)])
         else:
             chosen.append(cells[int(np.argmax(score))])
     return grid.cell_to_world(np.array(chosen))

@@ -177,3 +177,67 @@ def test_drive_follows_paths_at_top_speed():
     np.testing.assert_allclose(track[:, 1], np.repeat(path[:1], len(track), axis=0))
     length = np.hypot(*np.diff(path, axis=0).T).sum()
     assert len(track) - 1 == int(np.ceil(length))
+
+
+def reference_seeding(grid, n, mode, seed, density=None):
+    """k-means++ / farthest-point seeding as written first: a fresh partition by the
+    sites so far for every new site, and numpy's weighted choice."""
+    labels, count = grid.components()
+    main = int(np.argmax(np.bincount(labels[labels >= 0], minlength=count)))
+    component = labels == main
+    sub = GridMap(component, grid.resolution, grid.origin)
+    phi = np.where(component, gridcov.density.as_density(grid, density), 0.0)
+    if not phi.any():
+        phi = component.astype(np.float64)
+    cells = np.argwhere(component)
+    weights = phi[cells[:, 0], cells[:, 1]]
+    rng = np.random.default_rng(seed)
+    if mode == "kmeans++":
+        chosen = [cells[rng.choice(len(cells), p=weights / weights.sum())]]
+    else:
+        xx, yy = np.meshgrid(*grid.cell_centres())
+        centre = np.array([(phi * xx).sum(), (phi * yy).sum()]) / phi.sum()
+        chosen = [gridcov.sites.nearest_free_cell(sub, centre)]
+    for _ in range(1, n):
+        d = gridcov.geodesic_voronoi(sub, grid.cell_to_world(np.array(chosen))).distance[cells[:, 0], cells[:, 1]]
+        score = weights * d * d
+        if mode == "kmeans++":
+            chosen.append(cells[rng.choice(len(cells), p=score / score.sum())])
+        else:
+            chosen.append(cells[int(np.argmax(score))])
+    return grid.cell_to_world(np.array(chosen))
+
+
+@pytest.mark.parametrize("mode", ["kmeans++", "farthest"])
+def test_seeding_equals_fresh_partitions_and_numpy_choice(mode):
+    """Seeding by one distance field lowered per new site and one-pass draws picks, bit
+    for bit, the sites that fresh partitions and numpy's Generator.choice pick."""
+    maps = [gridcov.load_map(gridcov_map("office.yaml")), gridcov.load_map(gridcov_map("maze.yaml")),
+            synthetic.u_passage(0.1)]
+    for k, grid in enumerate(maps):
+        phi = None if k != 2 else gridcov.density.gaussian_mixture(grid, [[8.0, 4.0]], sigma=1.0, baseline=0.01)
+        for seed in range(3 if mode == "kmeans++" else 1):
+            got = gridcov.start_positions(grid, 14, mode, seed=seed, density=phi)
+            np.testing.assert_array_equal(got, reference_seeding(grid, 14, mode, seed, density=phi))
+
+
+def test_seeding_draws_and_scores_are_numpys_bits():
+    """draw_index picks what Generator.choice(p=score / total) picks from the same
+    generator state; seeding_scores gives the bits of weights * d * d."""
+    from gridcov._kernels import search
+
+    source = np.random.default_rng(11)
+    for trial in range(400):
+        n = int(source.integers(1, 60))
+        score = source.random(n) ** 3 * (source.random(n) < 0.7)
+        score[int(source.integers(n))] += 1e-3
+        total = score.sum()
+        a, b = np.random.default_rng(trial), np.random.default_rng(trial)
+        assert search.draw_index(score, total, a.random(), np.empty(n)) == b.choice(n, p=score / total)
+    dist = source.integers(0, 2 ** 40, 500)
+    flat = source.permutation(500)[:300]
+    weights = source.random(300)
+    out = np.empty(300)
+    search.seeding_scores(dist, flat, 0.05 / 2.0 ** 20, weights, out)
+    d = dist.take(flat).astype(np.float64) * (0.05 / 2.0 ** 20)
+    np.testing.assert_array_equal(out, weights * d * d)

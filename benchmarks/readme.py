@@ -117,10 +117,15 @@ def lines(results: dict) -> tuple[list[str], list[str]]:
         f"{a['deploy_s']:.2f} / {b['deploy_s']:.2f} s, H {a['deploy_cost']:.0f} / {b['deploy_cost']:.0f}",
         f"one Lloyd run {a['lloyd_run_s']:.2f} / {b['lloyd_run_s']:.2f} s, H {a['lloyd_cost']:.0f} / {b['lloyd_cost']:.0f}",
         f"{a['deploy_vs_lloyd_runs']:.3g} / {b['deploy_vs_lloyd_runs']:.3g} runs"))
-    row("deploy with every relocation trial run to its end (the search before early give-up)", deploys, lambda a, b: (
+    row("deploy with every run and relocation trial to its end (no give-up, no stall stop)", deploys, lambda a, b: (
         f"{a['every_trial_to_the_end_s']:.2f} / {b['every_trial_to_the_end_s']:.2f} s, "
         f"H {a['every_trial_to_the_end_cost']:.0f} / {b['every_trial_to_the_end_cost']:.0f}",
         f"{a['every_trial_to_the_end_steps']} / {b['every_trial_to_the_end_steps']} Lloyd steps; deploy "
+        f"{a['deploy_steps']} / {b['deploy_steps']}", ""))
+    row("deploy with four k-means++ starts (starts=4, the default before)", deploys, lambda a, b: (
+        f"{a['four_starts_s']:.2f} / {b['four_starts_s']:.2f} s, "
+        f"H {a['four_starts_cost']:.0f} / {b['four_starts_cost']:.0f}",
+        f"{a['four_starts_steps']} / {b['four_starts_steps']} Lloyd steps; deploy "
         f"{a['deploy_steps']} / {b['deploy_steps']}", ""))
     for label, name in (("converging tail", "converging tail (1 m/s), steps 60-90"),
                         ("whole run from a random start", "whole run from a random start (1 m/s), steps 1-60"),

@@ -330,7 +330,9 @@ def section_steps(quick: bool, repeats: int) -> list:
 
 def section_deploy(quick: bool, repeats: int) -> list:
     """deploy (defaults, 32 robots) against whole Lloyd runs (discrete, from a random
-    start, as deploy's own runs), on Willow and Intel, interleaved; with both costs."""
+    start, as deploy's own runs), on Willow and Intel, interleaved; with both costs. Once
+    each, for what the defaults leave out: every run and trial to its end (no give-up,
+    no stall stop), and four starts (the default before one)."""
     rows = []
     for name in ("willow (ROS, 0.1 m)", "intel (SLAM, 0.05 m)"):
         grid = gridcov.load_map(REAL_MAPS[name]).largest_component()
@@ -343,22 +345,27 @@ def section_deploy(quick: bool, repeats: int) -> list:
         def deploy():
             out["deploy"] = gridcov.deploy(grid, robots=32)
 
-        def every_trial_to_the_end():   # the search before trials were given up early
-            saved, deployment.GIVE_UP = deployment.GIVE_UP, float("inf")
+        def every_trial_to_the_end():   # the search without its early stops
+            saved = deployment.GIVE_UP, deployment.STALL
+            deployment.GIVE_UP = deployment.STALL = float("inf")
             try:
                 out["exhaustive"] = gridcov.deploy(grid, robots=32)
             finally:
-                deployment.GIVE_UP = saved
+                deployment.GIVE_UP, deployment.STALL = saved
 
         t = timed({"lloyd": lloyd_run, "deploy": deploy}, 1 if quick else max(1, repeats // 3))
         t0 = time.perf_counter()
         every_trial_to_the_end()
         exhaustive_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        four = gridcov.deploy(grid, robots=32, starts=4)
+        four_s = time.perf_counter() - t0
         rows.append({"case": f"deploy, {name}, 32 robots", "deploy_s": t.best["deploy"], "lloyd_run_s": t.best["lloyd"],
                      "deploy_vs_lloyd_runs": t.best["deploy"] / t.best["lloyd"],
                      "deploy_cost": float(out["deploy"].cost), "deploy_steps": out["deploy"].steps_used,
                      "every_trial_to_the_end_s": exhaustive_s, "every_trial_to_the_end_cost": float(out["exhaustive"].cost),
                      "every_trial_to_the_end_steps": out["exhaustive"].steps_used,
+                     "four_starts_s": four_s, "four_starts_cost": float(four.cost), "four_starts_steps": four.steps_used,
                      "lloyd_cost": float(out["lloyd"].costs[-1]), "lloyd_steps": out["lloyd"].steps,
                      **load_fields(t.load, threads=t.threads)})
     return rows

@@ -84,7 +84,7 @@ class Deployment:
 
 
 def deploy(grid: GridMap, start=None, *, robots: int | None = None, density=None, method: str = "dijkstra",
-           starts: int = 4, budget_steps: int = 4000, relocation_rounds: int = 20, candidates: int = 3,
+           starts: int = 1, budget_steps: int = 4000, relocation_rounds: int = 20, candidates: int = 3,
            seed=0, lloyd_iterations: int = 500, progress=None) -> Deployment:
     """A near-optimal deployment of a team on ``grid``.
 
@@ -103,6 +103,10 @@ def deploy(grid: GridMap, start=None, *, robots: int | None = None, density=None
         Cells and distances, as in :func:`gridcov.lloyd`.
     starts : int
         k-means++ starts (seeds ``seed``, ``seed + 1``, ...), besides the given positions.
+        One by default: relocation does most of the work (on Willow and Intel, 32 robots,
+        four starts' Lloyd costs spread over 9 and 18 %, their relocated ones over 2 and 1 %), and
+        each start costs a whole search; ``starts=4`` keeps the best of four at about
+        four times the time (0-1.4 % lower H for seeds 1-3 there, the same for seed 0).
     budget_steps : int
         The most Lloyd steps to spend in all (every partition computed counts one).
     relocation_rounds : int
@@ -193,6 +197,14 @@ def _old_deploy_arguments(start, robots):
 GIVE_UP = 0.05
 
 
+#: A run with nothing to beat (a start's Lloyd), or a trial already below the cost it
+#: must beat, stops once its best cost is STALL steps old: it returns its best state
+#: anyway, and a grid Lloyd's tail mostly shuffles robots between neighbouring cells at
+#: a cost that creeps up as often as down. Measured on Willow, Intel and office (32, 32,
+#: 24 robots, seeds 0-3): 8-25 % fewer steps; the default deployments' costs unchanged.
+STALL = 3
+
+
 class _Search:
     """Lloyd runs and relocations sharing one step budget."""
 
@@ -232,9 +244,11 @@ class _Search:
         record = RunRecord(team.positions, tol=0.0, patience=1, keep=(), rule=rule, keep_best_partition=True)
         # every partition counts against the budget: one per step and the final one
         for _ in team.iter_steps(min(self.lloyd_iterations, self.budget - self.spent - 1), record):
-            t = record.steps
-            if beat is not None and t >= 2 and min(record.costs) > beat * (1 + GIVE_UP / t):
+            t, best = record.steps, record.best_cost
+            if beat is not None and t >= 2 and best > beat * (1 + GIVE_UP / t):
                 break     # given up: its best partition was the last one computed
+            if (beat is None or best < beat) and t - 1 - record.best_step >= STALL:
+                break     # it has what it came for and stopped improving
         unmoved = record.steps > 0 and not record.moved[-1].any()   # the team kept its partition
         self.spent += record.steps + (0 if unmoved or not record.finished else 1)
         return record.best_positions, record.best_cost, record.best_partition
@@ -343,7 +357,7 @@ def split_cell(part: Partition, j: int):
     return run.final_positions[0], run.final_positions[1]
 
 
-def plan_deployment(grid: GridMap, start, *, density=None, method: str = "dijkstra", starts: int = 4,
+def plan_deployment(grid: GridMap, start, *, density=None, method: str = "dijkstra", starts: int = 1,
                     budget_steps: int = 4000, objective: str = "total", seed=0, progress=None):
     """What ``gridcov run --deploy`` does before driving: the near-optimal deployment
     from ``start`` and the assignment of the robots to its positions (``progress`` as

@@ -108,7 +108,7 @@ class SensingSpec:
 class DeploySpec:
     """Present: compute a near-optimal deployment (gridcov.deploy) from the start, assign
     the robots to it (gridcov.assign_goals) and drive them there at max_speed."""
-    starts: int = 4
+    starts: int = 1
     budget_steps: int = 4000
     objective: str = "total"
 

@@ -31,7 +31,7 @@ def test_deploy_run_drives_to_the_planned_goals(deployed):
     path, out, summary = deployed
     grid = gridcov.load_map(path)
     plan = summary["inputs"]["deploy"]
-    found, assignment = plan_deployment(grid, np.array(summary["start"]), starts=4, budget_steps=4000)
+    found, assignment = plan_deployment(grid, np.array(summary["start"]))      # the defaults, as the run
     assert plan["cost"] == pytest.approx(found.cost, rel=1e-12)
     assert plan["cost"] < plan["start_cost"]
     positions = np.load(out / "trajectory" / "positions.npy")

@@ -6,8 +6,9 @@ door and the other wing stays under-covered. ``deploy`` searches further:
 
 1. **Starts**: geodesic k-means++ seeding (each new site drawn with probability
    proportional to phi(q) d(q)^2, d the geodesic distance to the sites placed so far)
-   from several seeds, plus the robots' own positions when given.
-2. **Lloyd** (discrete, jump to the goal) from each start until it settles.
+   from ``starts`` seeds (one by default), plus the robots' own positions when given.
+2. **Lloyd** (discrete, jump to the goal) from each start until it settles or stops
+   improving.
 3. **Relocation**: take the robot whose removal costs least and the cell that costs most;
    split that cell in two with a two-site Lloyd inside it, put the robot on one half and
    the cell's owner on the other, run Lloyd again, and keep the result only if the cost

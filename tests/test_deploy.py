@@ -241,3 +241,21 @@ def test_seeding_draws_and_scores_are_numpys_bits():
     search.seeding_scores(dist, flat, 0.05 / 2.0 ** 20, weights, out)
     d = dist.take(flat).astype(np.float64) * (0.05 / 2.0 ** 20)
     np.testing.assert_array_equal(out, weights * d * d)
+
+
+@pytest.mark.parametrize("method", ["dijkstra", "fmm"])
+def test_deploy_with_a_density_and_either_engine(method):
+    """With a density and fast marching too: the cost deploy reports is that of a fresh
+    partition at its positions, below plain Lloyd's from the same start, and the same
+    twice."""
+    grid = synthetic.u_passage(0.1)
+    phi = gridcov.density.gaussian_mixture(grid, [[8.0, 4.0]], sigma=1.0, baseline=0.05)
+    start = gridcov.start_positions(grid, 10, "corner")
+    plain = gridcov.lloyd(grid, start, density=phi, method=method, iterations=300)
+    a = gridcov.deploy(grid, start, density=phi, method=method, budget_steps=600)
+    b = gridcov.deploy(grid, start, density=phi, method=method, budget_steps=600)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    again = gridcov.geodesic_voronoi(grid, a.positions, density=phi, method=method)
+    assert again.cost == pytest.approx(a.cost, rel=1e-12)
+    assert a.cost < plain.costs[-1] and grid.is_free(a.positions).all()
+    assert a.steps_used <= 600 + 1 and any(h["stage"].startswith("relocate") for h in a.history)

@@ -259,3 +259,22 @@ def test_deploy_with_a_density_and_either_engine(method):
     assert again.cost == pytest.approx(a.cost, rel=1e-12)
     assert a.cost < plain.costs[-1] and grid.is_free(a.positions).all()
     assert a.steps_used <= 600 + 1 and any(h["stage"].startswith("relocate") for h in a.history)
+
+
+def test_a_start_lloyd_stops_stall_steps_after_its_best():
+    """deploy's Lloyd from a start follows plain Lloyd's trajectory and stops once its
+    best cost is STALL steps old (or it settled): compared with plain Lloyd's costs."""
+    from gridcov import deployment
+
+    grid = gridcov.load_map(gridcov_map("office.yaml"))
+    start = gridcov.start_positions(grid, 16, "random", seed=5)
+    costs = gridcov.lloyd(grid, start, iterations=500, tol=0.0, patience=1).costs
+    stop = next((t for t in range(1, len(costs) + 1) if t - 1 - int(np.argmin(costs[:t])) >= deployment.STALL),
+                None)
+    assert stop is not None and stop < len(costs) - 1        # this run's tail does stall
+    phi = gridcov.density.as_density(grid, None)
+    search = deployment._Search(grid, phi, "dijkstra", 4000, 500)
+    positions, cost, part = search.lloyd(start)
+    assert search.spent == stop
+    assert cost == costs[:stop].min() == part.cost
+    np.testing.assert_array_equal(part.labels, gridcov.geodesic_voronoi(grid, positions).labels)

@@ -190,9 +190,9 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
         used = weighted.walk_free_all(f.dist, f.seen, f.parent, f.touched, pw, f.shift, state, start_flat,
                                       goal_flat, start_rc, goal_rc, budgets, f.path, walked, offsets, moved)
     walked = walked[:used]
-    xy = grid.grid_to_world(walked)
-    paths = tuple(readonly(xy[offsets[i]:offsets[i + 1]]) for i in range(n))
-    new = np.array([p[-1] for p in paths])
+    xy = readonly(grid.grid_to_world(walked))      # the paths are views of it, read-only too
+    paths = tuple(xy[offsets[i]:offsets[i + 1]] for i in range(n))
+    new = xy[offsets[1:] - 1]                       # each path's last point (a copy)
     reached = ~stays & (moved >= np.hypot(*(goal_rc - start_rc).T) - 1e-12) & \
         np.isclose(np.hypot(*(new - goals).T), 0.0, atol=1e-9 * max(1.0, res))
     new[reached] = goals[reached]   # no round-off from the cell-coordinate trip

@@ -152,6 +152,36 @@ class IncrementalPartition:
         boxes = np.where(moved[changed][:, None], regions, given)
         return self._publish(pts, cells, snapped, changed=boxes[boxes[:, 1] >= 0], redo=(changed, regions))
 
+    def restore(self, part: Partition) -> None:
+        """Start the next update from ``part``, a partition this object published: a search
+        that goes back to an earlier configuration (deploy's relocation trials) then moves
+        the robots that differ from it, not those that differ from the last update. The
+        next partitions are the same either way (each equals a fresh one)."""
+        if self._last is None or part.grid is not self.grid or part.method != "dijkstra" \
+                or part.density is not self.density:
+            raise ValueError("part: expected a Dijkstra partition of this map and density")
+        if part is self._last:
+            return
+        labels, metres = part.flat_labels, part.flat_distance
+        # metres are fixed-point values times scale: rint(metres / scale) gives them back
+        # exactly (they are far below 2^51)
+        search.fixed_point_from_metres(metres, labels, self.grid.resolution / 2.0 ** self._shift,
+                                       self.grid.shape[1] + 2, self._spans, self._dist, self._labels)
+        self._last = part
+        # a buffer no one holds is made part's copy, so that the next update publishes on
+        # the boxes it changes; the other buffers may differ from part anywhere
+        spare = None
+        for held in self._buffers:
+            held["stale"] = None
+            if spare is None and _unheld(held):
+                spare = held
+        if spare is not None:
+            for name, source in (("labels", labels), ("dist", metres)):
+                spare[name].flags.writeable = True
+                np.copyto(spare[name], source)
+                spare[name].flags.writeable = False
+            spare["stale"] = []
+
     @staticmethod
     def _regions(last: Partition, changed, moved, cells, gained) -> np.ndarray:
         """(len(changed), 4) map boxes (min row, max row, min col, max col) holding every
@@ -217,8 +247,7 @@ class IncrementalPartition:
         """(labels, dist, stale): a held pair no partition or view uses any more and the
         boxes where it differs from the current state (None: all of it), or a new pair."""
         for i, held in enumerate(self._buffers):
-            # references: the dict and getrefcount's argument; a Partition or a view adds one
-            if sys.getrefcount(held["labels"]) > 2 or sys.getrefcount(held["dist"]) > 2:
+            if not _unheld(held):
                 continue
             del self._buffers[i]
             labels, dist = held["labels"], held["dist"]
@@ -319,6 +348,12 @@ def _chunk_shares(spans: np.ndarray, h: int) -> tuple[np.ndarray, list]:
         shares[lighter].append(j)
         loads[lighter] += cells[j]
     return edges, [np.array(sorted(share), dtype=np.int64) for share in shares if share]
+
+
+def _unheld(held: dict) -> bool:
+    """Whether no partition or view holds a published buffer pair any more."""
+    # references: the dict's, and getrefcount's argument; a Partition or a view adds one
+    return sys.getrefcount(held["labels"]) <= 2 and sys.getrefcount(held["dist"]) <= 2
 
 
 def _area(boxes: np.ndarray) -> int:

@@ -229,14 +229,17 @@ class _Search:
             self.progress("deploy", self.spent, self.budget,
                           f"{entry['start']}, {entry['stage']}: H {entry['cost']:.4g} (best {self.best:.4g})")
 
-    def lloyd(self, positions, beat: float | None = None):
+    def lloyd(self, positions, beat: float | None = None, base: Partition | None = None):
         """Discrete Lloyd until no robot moves, the team returns to a state it has seen (a
         grid Lloyd can cycle between cells), or the budget ends; with ``beat`` (a trial
-        that must end below that cost), also once it cannot (see ``GIVE_UP``). Returns
-        the best (positions, cost, partition) it passed through."""
+        that must end below that cost), also once it cannot (see ``GIVE_UP``). ``base``:
+        the partition the positions were made from (a relocation's), to update from.
+        Returns the best (positions, cost, partition) it passed through."""
         if self.method == "dijkstra" and self._partitions is None:
             self._partitions = IncrementalPartition(self.grid, density=self.phi)
-        # every run updates the last run's partition: a trial differs from it in a few robots
+        # a trial differs from its base in two robots, from the last trial's end in ~13
+        if base is not None and self._partitions is not None and base.method == "dijkstra":
+            self._partitions.restore(base)
         team = Coverage(self.grid, positions, density=self.phi, method=self.method, partitions=self._partitions)
         grid = self.grid
         # a Dijkstra partition depends on the robots' cells only: the same cells again is a cycle
@@ -280,7 +283,7 @@ class _Search:
                     continue
                 trial = positions.copy()
                 trial[j], trial[i] = halves
-                new_positions, new_cost, new_part = self.lloyd(trial, beat=cost)
+                new_positions, new_cost, new_part = self.lloyd(trial, beat=cost, base=part)
                 ok = new_cost < cost
                 self.note({"start": name, "stage": f"relocate robot {int(i)} into cell {int(j)}",
                            "steps": self.spent, "cost": new_cost, "accepted": bool(ok)})

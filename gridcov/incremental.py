@@ -77,6 +77,7 @@ class IncrementalPartition:
         # the first steps from a random start give (0.15-0.5 for 256-16 robots)
         self._holes_per_cell = HOLES_PER_CELL_GUESS
         self._buffers = []          # published flat arrays, and the boxes changed since
+        self._journal = None        # the partition of the last restore, and the boxes changed since
         self._spans = _free_spans(grid.free)
         self._chunks = _chunk_shares(self._spans, grid.shape[0])
         self.last_update: dict = {}
@@ -163,11 +164,25 @@ class IncrementalPartition:
         if part is self._last:
             return
         labels, metres = part.flat_labels, part.flat_distance
+        h, w = self.grid.shape
+        journal = self._journal
+        # back to the partition of the last restore: only what changed since differs
+        boxes = (np.concatenate(journal["boxes"]) if journal is not None and journal["part"] is part
+                 and journal["boxes"] is not None and journal["boxes"]
+                 else None if journal is None or journal["part"] is not part or journal["boxes"] is None
+                 else np.empty((0, 4), dtype=np.int64))
         # metres are fixed-point values times scale: rint(metres / scale) gives them back
         # exactly (they are far below 2^51)
-        search.fixed_point_from_metres(metres, labels, self.grid.resolution / 2.0 ** self._shift,
-                                       self.grid.shape[1] + 2, self._spans, self._dist, self._labels)
+        search.fixed_point_from_metres(metres, labels, self.grid.resolution / 2.0 ** self._shift, w + 2,
+                                       np.array([[0, h - 1, 0, w - 1]], dtype=np.int64) if boxes is None else boxes,
+                                       self._spans, self._dist, self._labels)
         self._last = part
+        self._journal = {"part": part, "boxes": []}
+        if boxes is not None:
+            for held in self._buffers:
+                if held["stale"] is not None:
+                    held["stale"] = held["stale"] + [boxes]
+            return
         # a buffer no one holds is made part's copy, so that the next update publishes on
         # the boxes it changes; the other buffers may differ from part anywhere
         spare = None
@@ -232,6 +247,8 @@ class IncrementalPartition:
             for held in self._buffers:
                 if held["stale"] is not None:
                     held["stale"] = None if changed is None else held["stale"] + [changed]
+            if self._journal is not None and self._journal["boxes"] is not None:
+                self._journal["boxes"] = None if changed is None else self._journal["boxes"] + [changed]
             labels, dist, stale = self._recycled_buffers()
             moments = self._bring_up_to_date(labels, dist, stale, redo, len(cells))
             readonly(labels)

@@ -69,19 +69,21 @@ def removal_sums(labels, dist, second, density, pw, out, unreachable):
 
 
 @nb.njit(cache=True, nogil=True)
-def fixed_point_from_metres(metres, labels, scale, pw, spans, dist, out_labels):
+def fixed_point_from_metres(metres, labels, scale, pw, boxes, spans, dist, out_labels):
     """The incremental partition's state (fixed-point ``dist``, ``out_labels``) made that
-    of a published partition (``metres`` = fixed point times ``scale``, ``labels``), on
-    each row's span of free cells (outside it nothing ever changes). Walls keep their
-    value; free cells without a label become unreached (int64 max)."""
+    of a published partition (``metres`` = fixed point times ``scale``, ``labels``) on
+    some boxes (min row, max row, min col, max col of the map), within each row's span
+    of free cells (outside it nothing ever changes). Walls keep their value; free cells
+    without a label become unreached (int64 max)."""
     unreached = np.iinfo(np.int64).max
-    for r in range(spans.shape[0]):
-        base = (r + 1) * pw + 1
-        for i in range(base + spans[r, 0], base + spans[r, 1] + 1):
-            lab = labels[i]
-            out_labels[i] = lab
-            if lab >= 0:
-                dist[i] = np.int64(np.rint(metres[i] / scale))
-            elif dist[i] >= 0:
-                dist[i] = unreached
+    for b in range(boxes.shape[0]):
+        for r in range(boxes[b, 0], boxes[b, 1] + 1):
+            base = (r + 1) * pw + 1
+            for i in range(base + max(boxes[b, 2], spans[r, 0]), base + min(boxes[b, 3], spans[r, 1]) + 1):
+                lab = labels[i]
+                out_labels[i] = lab
+                if lab >= 0:
+                    dist[i] = np.int64(np.rint(metres[i] / scale))
+                elif dist[i] >= 0:
+                    dist[i] = unreached
     return 0

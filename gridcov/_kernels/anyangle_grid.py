@@ -75,6 +75,11 @@ def prefetch(typingctx, address):
     return sig, codegen
 
 
+if nb.config.DISABLE_JIT:       # an intrinsic has no pure-Python form; a hint may do nothing
+    def prefetch(address):      # noqa: F811
+        """No-op stand-in for the cache hint when NUMBA_DISABLE_JIT=1."""
+
+
 @nb.njit(cache=True, nogil=True, inline="always")
 def ccw(ay, ax, by, bx):
     """> 0 when direction b is counter-clockwise of a in the (row, col) frame's sense."""

@@ -326,7 +326,7 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
     check_partition_memory(grid, method, density, first_waypoints, snap, weighted=weights is not None,
                            n_sites=0 if weights is None else len(np.atleast_2d(np.asarray(sites, dtype=object))))
     phi = as_density(grid, density)
-    pts, cells, snapped = prepare_sites(grid, sites, snap=snap)
+    pts, cells, snapped = prepare_sites(grid, sites, snap=snap, on_edges=method == "anyangle")
     w = None if weights is None else check_weights(weights, len(pts), kind)
     if w is not None and all_equal(w):
         w = None    # the plain argmin, decided by the plain engine: bit for bit

@@ -16,13 +16,14 @@ from .errors import GridcovWarning, InputError, SiteError, describe
 from .grid import GridMap
 
 
-def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "sites"):
+def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "sites", on_edges: bool = False):
     """Validate sites in world metres; returns (positions, cells, snapped mask).
 
     A site that is not finite is always an error. A site outside the map or on an
     obstacle is an error, or with ``snap=True`` is moved to the centre of the free cell
     nearest to it (Euclidean, ties to the first in raster order), with a
-    :class:`GridcovWarning`.
+    :class:`GridcovWarning`. ``on_edges``: a site on the edge or corner of a free cell
+    is in free space (the any-angle model, whose paths run along obstacle edges).
     """
     if not isinstance(grid, GridMap):
         raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
@@ -35,6 +36,8 @@ def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "site
     inside = grid.contains(cells)
     free = np.zeros(len(pts), dtype=bool)
     free[inside] = grid.free[cells[inside, 0], cells[inside, 1]]
+    if on_edges and not free.all():
+        _onto_free_edges(grid, pts, cells, free)
     snapped = ~free
     if snapped.any():
         if not snap:
@@ -58,6 +61,33 @@ def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "site
         warnings.warn(f"{name}: moved {int(snapped.sum())} site(s) to the nearest free cell: {moved}{more}",
                       GridcovWarning, stacklevel=3)
     return pts, cells, snapped
+
+
+#: Cells of round-off within which a point counts as on a cell edge (world metres go
+#: through a division on the way to cells).
+EDGE_CELLS = 1e-9
+
+
+def _onto_free_edges(grid: GridMap, pts, cells, free) -> None:
+    """A point on the edge (or corner) of a free cell is in free space for the any-angle
+    engine, even when :meth:`GridMap.world_to_cell` gives it to the occupied cell across
+    that edge: its exact paths run along obstacle edges and a robot may stop on one. Such a
+    site takes the first free cell, in raster order, whose closed square holds it
+    (``cells`` and ``free`` are updated in place)."""
+    h, w = grid.shape
+    g = grid.world_to_grid(pts) + 0.5           # cell r spans [r, r + 1) here
+    edge = np.abs(g - np.round(g)) <= EDGE_CELLS
+    for k in np.flatnonzero(~free & edge.any(axis=1)):
+        rows = [int(np.round(g[k, 0])) - 1, int(np.round(g[k, 0]))] if edge[k, 0] else [int(cells[k, 0])]
+        cols = [int(np.round(g[k, 1])) - 1, int(np.round(g[k, 1]))] if edge[k, 1] else [int(cells[k, 1])]
+        for r in rows:
+            for c in cols:
+                if 0 <= r < h and 0 <= c < w and grid.free[r, c]:
+                    cells[k] = (r, c)
+                    free[k] = True
+                    break
+            if free[k]:
+                break
 
 
 def nearest_free_cell(grid: GridMap, point) -> np.ndarray:

@@ -438,3 +438,23 @@ def test_two_halves_and_their_fix_ups_give_the_one_core_result(case):
     for a, b in zip(one[:3], two[:3]):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(one[3].pivot, two[3].pivot)
+
+
+def test_a_site_on_an_obstacle_edge_is_in_free_space():
+    """Exact paths run along obstacle edges, so a robot may stop on one (it did on
+    Willow, gridcov run --method anyangle, step 2): the any-angle engine takes the free
+    cell beside it, while Dijkstra keeps its rule (a point on a shared edge is in the
+    cell above it: here the wall)."""
+    free = np.ones((14, 18), bool)
+    free[3:12, 8] = False
+    free[6, 2:6] = False
+    grid = GridMap(free, resolution=0.125)        # edges exact in binary
+    on_edge = grid.cell_to_world([[6, 3]])[0] - [0.0, 0.0625]    # bottom edge of wall cell (6, 3)
+    assert grid.world_to_cell([on_edge]).tolist() == [[6, 3]] and not grid.free[6, 3]
+    part = geodesic_voronoi(grid, [on_edge, (1.5, 1.2)], method="anyangle")
+    assert part.site_cells[0].tolist() == [7, 3] and grid.free[7, 3]
+    assert np.array_equal(part.sites[0], on_edge)       # not moved
+    with pytest.raises(gridcov.SiteError, match="lies on an obstacle"):
+        geodesic_voronoi(grid, grid.cell_to_world([[6, 3]]), method="anyangle")   # inside the wall: still an error
+    with pytest.raises(gridcov.SiteError, match="lies on an obstacle"):
+        geodesic_voronoi(grid, [on_edge], method="dijkstra")

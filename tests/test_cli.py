@@ -246,7 +246,8 @@ def test_partition_writes_image_and_labels(u_map, tmp_path, capsys, form):
 def test_partition_site_errors(u_map, tmp_path, capsys, monkeypatch, text, name, message):
     monkeypatch.chdir(tmp_path)
     (tmp_path / name).write_text(text)
-    status, captured = run_cli(["partition", u_map, "--sites", name], capsys)
+    # Dijkstra: (5, 4) is a corner of an occupied cell (the any-angle engine takes it as free)
+    status, captured = run_cli(["partition", u_map, "--sites", name, "--method", "dijkstra"], capsys)
     assert status == 2
     assert captured.err.strip() == f"gridcov partition: error: {message}"
     assert not (tmp_path / "runs").exists()
@@ -254,8 +255,8 @@ def test_partition_site_errors(u_map, tmp_path, capsys, monkeypatch, text, name,
 
 def test_partition_snap_warns_in_one_line(u_map, tmp_path, capsys):
     (tmp_path / "s.json").write_text("[[5, 4], [1, 1]]")
-    status, captured = run_cli(["partition", u_map, "--sites", tmp_path / "s.json", "--snap", "--out", tmp_path],
-                               capsys)
+    status, captured = run_cli(["partition", u_map, "--sites", tmp_path / "s.json", "--snap", "--out", tmp_path,
+                                "--method", "dijkstra"], capsys)
     assert status == 0
     assert captured.err.startswith("gridcov partition: warning: sites: moved 1 site(s) to the nearest free cell: 0 -> (")
     assert captured.err.count("\n") == 1

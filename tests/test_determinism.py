@@ -37,7 +37,7 @@ COMPUTE = textwrap.dedent("""
         sites += rng.uniform(-0.1, 0.1, sites.shape)
         sites[5] = grid.cell_to_world(grid.world_to_cell(sites[4:5]))[0] + [0.05, -0.03]  # shares a cell
         phi = gridcov.density.gaussian_mixture(grid, sites[:2], sigma=1.5, baseline=0.1)
-        for method, order in (("dijkstra", 2), ("fmm", 1), ("fmm", 2)):
+        for method, order in (("dijkstra", 2), ("fmm", 1), ("fmm", 2), ("anyangle", 2)):
             part = gridcov.geodesic_voronoi(grid, sites, method=method, order=order, density=phi,
                                             first_waypoints=True)
             key = f"{method}{order}"

@@ -24,6 +24,23 @@ BYTES_PER_PIVOT = 45
 SPLIT_BYTES_PER_PIVOT = 21
 
 
+LINE = 128     # bytes: two cache lines, as the adjacent-line prefetcher fetches them
+
+
+def apart(a) -> np.ndarray:
+    """A copy of ``a`` on cache lines that no other array shares. The small arrays a flood
+    writes as it goes (bucket lengths, counters, the pivots' values) are made so: two
+    threads writing one line (the halves' arrays, allocated next to each other) take it
+    from each other at every write, which slowed both halves by a varying amount."""
+    a = np.asarray(a)
+    pad = LINE // a.itemsize
+    buf = np.empty(a.size + 3 * pad, dtype=a.dtype)
+    start = pad + (-buf.ctypes.data % LINE) // a.itemsize
+    out = buf[start: start + a.size].reshape(a.shape)
+    out[...] = a
+    return out
+
+
 def count_corners(grid) -> int:
     """The map's convex corners (the pivots paths can bend at), counted once per map."""
     return grid.memo("convex_corners", lambda: int(grid_pass.count_convex(grid.free)))
@@ -56,8 +73,8 @@ class Pivots:
 
     def private_copy(self):
         """Own copies of the arrays a flood writes (the positions are shared)."""
-        return Pivots(self.py, self.px, self.D.copy(), self.plab.copy(), self.parent.copy(),
-                       self.pstate.copy(), self.first.copy())
+        return Pivots(self.py, self.px, apart(self.D), apart(self.plab), apart(self.parent),
+                       apart(self.pstate), apart(self.first))
 
 
 class Probes:
@@ -83,17 +100,17 @@ def flood_region(free, pw, flags, corner_at, dist, piv, where, pv, stats, n_site
     bundles it saved at the cut."""
     h, w = free.shape
     buckets = queue.new_buckets(capacity)
-    blen = np.zeros(N_SLOTS, dtype=np.int64)
+    blen = apart(np.zeros(N_SLOTS, dtype=np.int64))
     table = queue.new_tables(queue.table_size(capacity))
-    tlen = np.zeros(N_SLOTS, dtype=np.int64)
+    tlen = apart(np.zeros(N_SLOTS, dtype=np.int64))
     clist = np.empty((N_SLOTS, max(256, capacity // 4) + 4 * MARGIN), dtype=np.int32)
-    clen = np.zeros(N_SLOTS, dtype=np.int64)
+    clen = apart(np.zeros(N_SLOTS, dtype=np.int64))
     saved = np.empty((1024 if cut_row >= 0 else 4, B_FIELDS))
-    nsaved = np.zeros(1, dtype=np.int64)
+    nsaved = apart(np.zeros(1, dtype=np.int64))
     inv_w = 1.0 / BUCKET_WIDTH
     if not fixup:
         queue.seed_sites(free, pv.py, pv.px, pv.D, buckets, blen, stats, n_sites, r_lo, r_hi)
-    cursor = np.zeros(6, dtype=np.int64)
+    cursor = apart(np.zeros(6, dtype=np.int64))
     while anyangle.flood(free, pw, flags, corner_at, dist, piv, pv.py, pv.px, pv.D, pv.plab, pv.parent, pv.pstate,
                 pv.first, buckets, blen, where, table, tlen, clist, clen, cursor, inv_w, stats, n_sites,
                 float(r_lo), float(r_hi), float(cut_row), fixup, saved, nsaved, inj, cinj,
@@ -235,6 +252,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     pstate[:n_sites] = FINAL | REACHED
     first = np.full(n_pivots, -1, dtype=np.int32)
     first[:n_sites] = np.arange(n_sites, dtype=np.int32)
+    D, plab, parent, pstate, first = (apart(a) for a in (D, plab, parent, pstate, first))
     pv = Pivots(py, px, D, plab, parent, pstate, first)
     cells = [(a * pw, b * pw) for a, b in pchunks]
     cap = queue.queue_capacity(h, w, n_sites)
@@ -248,7 +266,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
                      no_bundles, no_corners, cap, probes)
     else:
         m = h // 2
-        part_stats = [np.zeros(N_STATS, dtype=np.int64) for _ in range(4)]
+        part_stats = [apart(np.zeros(N_STATS, dtype=np.int64)) for _ in range(4)]
         # corners: above the cut line the upper half's, below it the lower half's, on it both
         corner_rows = py[n_sites:]
         k0 = n_sites + int(np.searchsorted(corner_rows, m, side="left"))

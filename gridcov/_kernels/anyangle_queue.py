@@ -220,14 +220,19 @@ def merge_cut_corners(k0, k1, D, plab, parent, pstate, Db, plabb, parentb, pstat
 
 
 def new_buckets(capacity: int) -> np.ndarray:
-    return np.empty((N_SLOTS, capacity + MARGIN, B_FIELDS))
+    """Ring buckets of ``capacity`` records each, every 64-byte record on one cache line
+    (numpy aligns to 16 bytes only: a record across two lines costs two fetches)."""
+    n = N_SLOTS * (capacity + MARGIN) * B_FIELDS
+    flat = np.empty(n + B_FIELDS)
+    start = (-flat.ctypes.data % 64) // flat.itemsize
+    return flat[start: start + n].reshape(N_SLOTS, capacity + MARGIN, B_FIELDS)
 
 
 def table_size(capacity: int) -> int:
     """Entries per bucket's table as first allocated: a few squares wait for two pivots'
     bundles at once (where fronts meet), so a small table that stays in cache; it
     grows when half full."""
-    return 1 << int(math.ceil(math.log2(max(2048, capacity // 4))))
+    return 1 << int(math.ceil(math.log2(max(256, capacity // 32))))
 
 
 def new_tables(size: int) -> np.ndarray:

@@ -18,10 +18,14 @@ from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 # distance (float64), pivot and newest bundle (int32 each) and flags (uint8), then the
 # distance, pivot and label; per pivot its position and value (3 float64), label,
 # parent, first corner (int32), state (uint8) and a corner's cell index (int64), and one
-# more copy of the written ones (21 bytes) for the second half of a split map.
+# more copy of the written ones (21 bytes) for the second half of a split map. Kept with
+# the map from its first flood (:class:`Layout`): flags per padded cell, and per corner
+# its position and cell index.
 BYTES_PER_CELL = 17
 BYTES_PER_PIVOT = 45
 SPLIT_BYTES_PER_PIVOT = 21
+LAYOUT_BYTES_PER_CELL = 1
+LAYOUT_BYTES_PER_CORNER = 24
 
 
 LINE = 128     # bytes: two cache lines, as the adjacent-line prefetcher fetches them
@@ -39,6 +43,33 @@ def apart(a) -> np.ndarray:
     out = buf[start: start + a.size].reshape(a.shape)
     out[...] = a
     return out
+
+
+class Layout:
+    """What the flood needs of a map alone, made once per map (kept with it, 1 byte per
+    cell): the padded cells' flags (never written: each flood copies them) and the convex
+    corners in raster order, their vertex rows and columns and their padded indices
+    (ascending)."""
+
+    def __init__(self, grid):
+        h, w = grid.shape
+        pw = w + 2
+        self.flags = np.empty((h + 2) * pw, dtype=np.uint8)
+        pchunks = row_chunks(h + 2)                    # padded rows; row i + 1 holds vertex row i
+        owned = map_chunks(lambda a, b: grid_pass.mark(grid.free, self.flags, a, b), pchunks)
+        starts = np.concatenate([[0], np.cumsum(owned)]).astype(np.int64)
+        n = int(starts[-1])
+        self.py, self.px = np.empty(n), np.empty(n)
+        self.corner_at = np.empty(n, dtype=np.int64)
+        ends = map_tasks(lambda k: grid_pass.number_corners(self.flags, self.py, self.px, self.corner_at, starts[k],
+                                                            starts[k + 1], 0, pw, *pchunks[k]), range(len(pchunks)))
+        if list(ends) != list(starts[1:]):
+            raise RuntimeError("anyangle: the corners numbered are not the corners counted (a bug)")
+
+
+def layout(grid) -> Layout:
+    """The map's :class:`Layout`, made at its first flood."""
+    return grid.memo("anyangle_layout", lambda: Layout(grid))
 
 
 def count_corners(grid) -> int:
@@ -61,7 +92,8 @@ def working_bytes(h: int, w: int, n_pivots: int, n_sites: int, waypoints: bool =
     floods = 2 if split else 1        # the halves run at once; the fix-up after them
     flood = cells * BYTES_PER_CELL + floods * queue.queue_bytes(queue.queue_capacity(h, w, n_sites))
     kept = cells * 16                           # distances, pivots, labels
-    return n_pivots * per_pivot + max(flood, kept + cells * 16 if waypoints else 0)
+    layout = cells * LAYOUT_BYTES_PER_CELL + max(0, n_pivots - n_sites) * LAYOUT_BYTES_PER_CORNER
+    return layout + n_pivots * per_pivot + max(flood, kept + cells * 16 if waypoints else 0)
 
 
 class Pivots:
@@ -221,21 +253,16 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     n_padded = (h + 2) * pw
     free = grid.free
     n_sites = len(pts)
-    flags = np.empty(n_padded, dtype=np.uint8)
+    lay = layout(grid)
+    flags = lay.flags.copy()
     dist = np.empty(n_padded)
     piv = np.empty(n_padded, dtype=np.int32)
     where = np.empty(n_padded, dtype=np.int32)
-    pchunks = row_chunks(h + 2)                        # padded rows; row i + 1 holds vertex row i
-    owned = map_chunks(lambda a, b: grid_pass.prepare(free, flags, dist, piv, where, a, b), pchunks)
-    starts = n_sites + np.concatenate([[0], np.cumsum(owned)]).astype(np.int64)
-    n_pivots = int(starts[-1])
+    n_pivots = n_sites + len(lay.corner_at)
     py = np.empty(n_pivots)
     px = np.empty(n_pivots)
-    corner_at = np.empty(n_pivots - n_sites, dtype=np.int64)
-    ends = map_tasks(lambda k: grid_pass.number_corners(flags, py, px, corner_at, starts[k], starts[k + 1], n_sites,
-                                                        pw, *pchunks[k]), range(len(pchunks)))
-    if list(ends) != list(starts[1:]):
-        raise RuntimeError("anyangle: the corners numbered are not the corners counted (a bug)")
+    py[n_sites:], px[n_sites:] = lay.py, lay.px
+    corner_at = lay.corner_at
     probes = Probes(grid, probe_points)
     flags[probes.cell] |= PROBE
     # sites in vertex coordinates: cell (r, c) spans [r, r + 1] x [c, c + 1]
@@ -254,7 +281,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     first[:n_sites] = np.arange(n_sites, dtype=np.int32)
     D, plab, parent, pstate, first = (apart(a) for a in (D, plab, parent, pstate, first))
     pv = Pivots(py, px, D, plab, parent, pstate, first)
-    cells = [(a * pw, b * pw) for a, b in pchunks]
+    cells = [(a * pw, b * pw) for a, b in row_chunks(h + 2)]
     cap = queue.queue_capacity(h, w, n_sites)
     counters = np.zeros(N_STATS, dtype=np.int64)
     no_bundles = np.empty((0, B_FIELDS))
@@ -262,6 +289,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     if split is None:
         split = use_split(h, w) and not len(probes.value)
     if not split or h < 2:
+        map_chunks(lambda a, b: grid_pass.reset(dist, piv, where, a, b), cells)
         flood_region(free, pw, flags, corner_at, dist, piv, where, pv, counters, n_sites, 0, h, -1, False,
                      no_bundles, no_corners, cap, probes)
     else:
@@ -276,9 +304,14 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
             """Both halves at once (the lower one on its own pivot arrays), then their
             corners joined into ``pv``; returns the bundles they saved at the cut."""
             tasks = [(pv, 0, m, inj_upper, stats[0]), (lower, m, h, inj_lower, stats[1])]
-            saved = map_tasks(lambda t: flood_region(free, pw, flags, corner_at, dist, piv, where, t[0], t[4],
-                                                     n_sites, t[1], t[2], m, fixup, t[3], no_corners, cap, probes),
-                              tasks)
+
+            def flood_half(t):
+                if not fixup:       # each half sets its own padded rows up, on its own thread
+                    grid_pass.reset(dist, piv, where, (t[1] + (t[1] > 0)) * pw, (t[2] + 1 + (t[2] == h)) * pw)
+                return flood_region(free, pw, flags, corner_at, dist, piv, where, t[0], t[4], n_sites, t[1], t[2],
+                                    m, fixup, t[3], no_corners, cap, probes)
+
+            saved = map_tasks(flood_half, tasks)
             for name in ("D", "plab", "parent", "pstate", "first"):
                 getattr(pv, name)[k1:] = getattr(lower, name)[k1:]
             queue.merge_cut_corners(k0, k1, D, plab, parent, pstate, lower.D, lower.plab, lower.parent, lower.pstate)

@@ -417,7 +417,8 @@ def test_corners_and_flags_are_found_in_any_row_chunks(case, chunk_rows):
     whole = anyangle.solve(grid, sites)
     with pytest.MonkeyPatch.context() as m:
         m.setattr(gridcov.config, "REDUCTION_CHUNK_ROWS", chunk_rows)
-        chunked = anyangle.solve(grid, sites)
+        # a map of its own, whose layout is made on these chunks (the first one's is kept)
+        chunked = anyangle.solve(GridMap(free, resolution=0.1, origin=(1.0, -2.0)), sites)
     corners = np.column_stack([chunked.pivots.py[len(rc):], chunked.pivots.px[len(rc):]])
     np.testing.assert_array_equal(corners, convex_corners(free))
     np.testing.assert_array_equal(chunked.distance, whole.distance)
@@ -458,3 +459,22 @@ def test_a_site_on_an_obstacle_edge_is_in_free_space():
         geodesic_voronoi(grid, grid.cell_to_world([[6, 3]]), method="anyangle")   # inside the wall: still an error
     with pytest.raises(gridcov.SiteError, match="lies on an obstacle"):
         geodesic_voronoi(grid, [on_edge], method="dijkstra")
+
+
+def test_a_maps_layout_is_made_once_and_never_written():
+    """The flags and corners kept with a map (made at its first flood) are the same after
+    floods that mark squares where fronts meet and squares holding probes, and a second
+    flood on the map gives the first one's bits and counts."""
+    grid = gridcov.load_map(MAPS / "office.yaml").largest_component()
+    sites = gridcov.start_positions(grid, 40, "random", seed=3)
+    first = flood_counts(grid, sites)
+    made = anyangle.layout(grid)
+    kept = made.flags.copy()
+    flood_counts(grid, sites, split=True)
+    anyangle.taut_paths(grid, sites[0], sites[1:])
+    again = flood_counts(grid, sites)
+    assert anyangle.layout(grid) is made
+    np.testing.assert_array_equal(made.flags, kept)
+    assert not np.any(kept & (counters.CROWDED | counters.PROBE))
+    for a, b in zip(again, first):
+        np.testing.assert_array_equal(a, b)

@@ -123,11 +123,11 @@ def convex_row(free, i, out):
 
 
 @nb.njit(cache=True, nogil=True)
-def prepare(free, flags, dist, piv, where, row_start, row_stop):
-    """Padded rows [row_start, row_stop) (0..H+1), in one pass: the cells' initial state,
-    their flags (FREE and which of their four vertices are convex corners; 0 on obstacles
-    and the padding) and how many convex vertices these rows hold (vertex (i, j) lives at
-    padded cell (i + 1, j + 1))."""
+def mark(free, flags, row_start, row_stop):
+    """Padded rows [row_start, row_stop) (0..H+1), in one pass: the cells' flags (FREE and
+    which of their four vertices are convex corners; 0 on obstacles and the padding), and
+    how many convex vertices these rows hold (vertex (i, j) lives at padded cell (i + 1,
+    j + 1))."""
     h, w = free.shape
     pw = w + 2
     count = 0
@@ -136,9 +136,6 @@ def prepare(free, flags, dist, piv, where, row_start, row_stop):
     convex_row(free, max(row_start - 1, 0), top)
     for pr in range(row_start, row_stop):
         base = pr * pw
-        dist[base: base + pw] = np.inf
-        piv[base: base + pw] = -1
-        where[base: base + pw] = -1
         r = pr - 1                       # map row of these cells, vertex row of their tops
         if r < 0 or r >= h:
             for q in range(base, base + pw):
@@ -156,6 +153,14 @@ def prepare(free, flags, dist, piv, where, row_start, row_stop):
                                                       | (bottom[c] * CORNER_BL) | (bottom[c + 1] * CORNER_BR))
         top, bottom = bottom, top
     return count
+
+
+@nb.njit(cache=True, nogil=True)
+def reset(dist, piv, where, start, stop):
+    """Flat padded cells [start, stop) unreached: no value, no pivot, no bundle waiting."""
+    dist[start:stop] = np.inf
+    piv[start:stop] = -1
+    where[start:stop] = -1
 
 
 @nb.njit(cache=True, nogil=True)

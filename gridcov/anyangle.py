@@ -294,6 +294,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
                      no_bundles, no_corners, cap, probes)
     else:
         m = h // 2
+        cells = [(0, (m + 1) * pw), ((m + 1) * pw, n_padded)]    # the passes after: one hand-off
         part_stats = [apart(np.zeros(N_STATS, dtype=np.int64)) for _ in range(4)]
         # corners: above the cut line the upper half's, below it the lower half's, on it both
         corner_rows = py[n_sites:]

@@ -137,7 +137,7 @@ def flood_region(free, pw, flags, corner_at, dist, piv, where, pv, stats, n_site
     tlen = apart(np.zeros(N_SLOTS, dtype=np.int64))
     clist = np.empty((N_SLOTS, max(256, capacity // 4) + 4 * MARGIN), dtype=np.int32)
     clen = apart(np.zeros(N_SLOTS, dtype=np.int64))
-    saved = np.empty((1024 if cut_row >= 0 else 4, B_FIELDS))
+    saved = np.empty((queue.crossing_rows(capacity) if cut_row >= 0 else 12, B_FIELDS))
     nsaved = apart(np.zeros(1, dtype=np.int64))
     inv_w = 1.0 / BUCKET_WIDTH
     if not fixup:

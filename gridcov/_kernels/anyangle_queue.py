@@ -232,7 +232,7 @@ def table_size(capacity: int) -> int:
     """Entries per bucket's table as first allocated: a few squares wait for two pivots'
     bundles at once (where fronts meet), so a small table that stays in cache; it
     grows when half full."""
-    return 1 << int(math.ceil(math.log2(max(256, capacity // 32))))
+    return 1 << int(math.ceil(math.log2(max(512, capacity // 16))))
 
 
 def new_tables(size: int) -> np.ndarray:
@@ -247,7 +247,14 @@ def queue_capacity(h: int, w: int, n_sites: int) -> int:
     return max(1024, 2 * (h + w), 8 * n_sites)
 
 
+def crossing_rows(capacity: int) -> int:
+    """Room for the bundles a half saves at the cut, as first allocated: about one per
+    column of the cut (the capacity is at least twice the columns), so that the list
+    seldom has to grow."""
+    return capacity // 2 + 64
+
+
 def queue_bytes(capacity: int) -> int:
     """A flood's queue as first allocated: buckets, tables, corner lists, crossings."""
     return (N_SLOTS * (capacity + MARGIN) * B_FIELDS * 8 + N_SLOTS * table_size(capacity) * 16
-            + N_SLOTS * (max(256, capacity // 4) + 4 * MARGIN) * 4 + 1024 * B_FIELDS * 8)
+            + N_SLOTS * (max(256, capacity // 4) + 4 * MARGIN) * 4 + crossing_rows(capacity) * B_FIELDS * 8)

@@ -206,11 +206,9 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
                         prefetch(where_at + 4 * ub)
                         prefetch(flags_at + ub)
                     prefetch(piv_at + 4 * ua)
-                    # the side exits' cells, when they lie on the next or previous line
-                    prefetch(dist_at + 8 * (ua - 1))
-                    prefetch(dist_at + 8 * (ua + 1))
-                    prefetch(where_at + 4 * (ua - 1))
-                    prefetch(where_at + 4 * (ua + 1))
+                    for ub in (ua - 1, ua + 1):     # side exits, when on the next or previous line
+                        prefetch(dist_at + 8 * ub)
+                        prefetch(where_at + 4 * ub)
                 i += 1
                 n_popped += 1
                 full = sy != sy          # a seed: every ray into the square

@@ -283,7 +283,7 @@ def solve(grid, pts: np.ndarray, want_waypoints: bool = False, split: bool | Non
     pv = Pivots(py, px, D, plab, parent, pstate, first)
     cells = [(a * pw, b * pw) for a, b in row_chunks(h + 2)]
     cap = queue.queue_capacity(h, w, n_sites)
-    counters = np.zeros(N_STATS, dtype=np.int64)
+    counters = apart(np.zeros(N_STATS, dtype=np.int64))
     no_bundles = np.empty((0, B_FIELDS))
     no_corners = np.empty(0, dtype=np.int32)
     if split is None:

@@ -478,3 +478,28 @@ def test_a_maps_layout_is_made_once_and_never_written():
     assert not np.any(kept & (counters.CROWDED | counters.PROBE))
     for a, b in zip(again, first):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_arrays_a_flood_writes_as_it_goes_share_no_cache_line():
+    """Bucket, table and corner-list lengths, cursor, counters and the pivots' values of
+    each flood (both halves of a split map run at once) each lie on 128 bytes of their
+    own: two threads writing one line slow each other down at every write."""
+    grid = gridcov.load_map(MAPS / "office.yaml").largest_component()
+    sites = gridcov.start_positions(grid, 12, "random", seed=1)
+    kernel = anyangle.anyangle.flood
+    written = []
+
+    def spy(*args):
+        # D, plab, parent, pstate, first, blen, tlen, clen, cursor, stats, nsaved
+        written.extend(args[i] for i in (8, 9, 10, 11, 12, 14, 17, 19, 20, 22, 29))
+        return kernel(*args)
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(anyangle.anyangle, "flood", spy)
+        anyangle.run(grid, sites, False, split=True)
+    assert len(written) >= 5 * 11
+    for a in written:
+        start, end = a.ctypes.data, a.ctypes.data + a.nbytes
+        base = a.base if isinstance(a.base, np.ndarray) else a
+        assert start % anyangle.LINE == 0
+        assert base.ctypes.data <= start - anyangle.LINE and end + anyangle.LINE <= base.ctypes.data + base.nbytes

@@ -7,6 +7,11 @@ still lower anything. The row is opened and the queue runs once more from the tw
 beside it and the sites on it, relabelling ties as it goes (the incremental update's
 argument; see gridcov.incremental). The row is chosen for speed alone (balanced halves,
 few free cells); the result never depends on it.
+
+Fresh partitions run on keys (distance and label in one int64, gridcov._kernels.keyed),
+with the plain queue of gridcov._kernels.dijkstra taking over where distances outgrow
+them; ``split_state`` and ``fresh_state`` give the plain queue's fixed-point (dist,
+labels) either way.
 """
 
 from __future__ import annotations
@@ -15,8 +20,9 @@ import time
 
 import numpy as np
 
-from ._kernels import common, dijkstra, incremental
-from ._parallel import map_tasks
+from . import config
+from ._kernels import common, dijkstra, incremental, keyed
+from ._parallel import map_tasks, worker_count
 from .grid import GridMap
 
 
@@ -24,39 +30,102 @@ def split_state(grid: GridMap, cells: np.ndarray, shift: int, limit=dijkstra.UNR
     """The fixed-point (dist, labels) of a fresh Dijkstra partition of ``grid`` by sites
     in ``cells`` (see gridcov.partition.dijkstra_state), on two threads; ``limit``: the
     queue's cutoff (range-limited cells)."""
+    bits = keyed.label_bits(len(cells))
+    keys = split_keys(grid, cells, shift, bits, limit)
+    if keys is None:   # distances outgrew the keys
+        return plain_state(grid.free, cells, shift, limit)
+    return unkeyed(grid, keys, bits)
+
+
+def fresh_state(grid: GridMap, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED):
+    """The fixed-point (dist, labels) of a fresh Dijkstra partition, on two threads
+    where ``fresh_keys`` says."""
+    keys = fresh_keys(grid, cells, shift, limit)
+    if keys is None:   # distances outgrew the keys
+        return plain_state(grid.free, cells, shift, limit)
+    return unkeyed(grid, *keys)
+
+
+def unkeyed(grid: GridMap, keys: np.ndarray, bits: int):
+    """Keys split into fixed-point distances (in place) and labels, on both threads on
+    large maps."""
+    labels = np.empty(len(keys), dtype=np.int32)
+    half = len(keys) // 2
+    map_tasks(lambda span: keyed.split_keys(keys, labels, bits, *span), [(0, half), (half, len(keys))],
+              grid.free_count)
+    return keys, labels
+
+
+def fresh_keys(grid: GridMap, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED):
+    """(keys, label bits) of a fresh Dijkstra partition (see gridcov._kernels.keyed):
+    on two threads on a map of at least ``config.SPLIT_MIN_CELLS`` free cells and 64
+    rows when two cores are free, else on one; None when the distances outgrew the keys
+    (or would: too many sites for the map's shift)."""
+    bits = keyed.label_bits(len(cells))
+    h, w = grid.shape
+    if keyed.last_bucket(shift, bits) < 1:
+        return None
+    if h >= 64 and grid.free_count >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
+        keys = split_keys(grid, cells, shift, bits, limit)
+        return None if keys is None else (keys, bits)
+    keys = np.empty((h + 2) * (w + 2), dtype=np.int64)
+    keyed.init_keys(grid.free, keys, 0, h + 2)
+    placed = keyed.place_keys(keys, common.padded_index(cells[:, 0], cells[:, 1], w),
+                              np.arange(len(cells), dtype=np.int32), shift, bits)
+    if not keyed.run_keys(keys, w + 2, shift, bits, placed, keys[placed], False, max(4096, 16 * (h + w)), limit):
+        return None
+    return keys, bits
+
+
+def split_keys(grid: GridMap, cells: np.ndarray, shift: int, bits: int, limit=dijkstra.UNREACHED):
+    """The keys of a fresh partition (gridcov._kernels.keyed) as two halves on two
+    threads and their join, or None when the distances outgrew the keys."""
     h, w = grid.shape
     pw = w + 2
     cut = cut_row(grid, cells)
     wall = cut + 1   # padded row
-    dist = np.empty((h + 2) * pw, dtype=np.int64)
-    labels = np.empty((h + 2) * pw, dtype=np.int32)
-    dijkstra.init_padded(grid.free, dist, labels, wall, wall + 1, wall)   # before either half reads it
+    keys = np.empty((h + 2) * pw, dtype=np.int64)
+    keyed.init_keys(grid.free, keys, wall, wall + 1, wall)   # before either half reads it
     order = np.arange(len(cells), dtype=np.int32)
+    sites = common.padded_index(cells[:, 0], cells[:, 1], w)
 
     def solve(half):
         start, stop, inside = half
         began = time.perf_counter()
-        dijkstra.init_padded(grid.free, dist, labels, start, stop)
-        placed = dijkstra.place_sites(dist, labels, common.padded_index(cells[inside, 0], cells[inside, 1], w),
-                                      order[inside])
-        dijkstra.run_queue(dist, labels, pw, shift, placed, np.zeros(len(placed), dtype=np.int64), False,
-                           np.zeros((2, 1)), np.zeros((1, 2)), False, capacity=max(4096, 8 * (h + w)), limit=limit)
-        return time.perf_counter() - began
+        keyed.init_keys(grid.free, keys, start, stop)
+        placed = keyed.place_keys(keys, sites[inside], order[inside], shift, bits)
+        fits = keyed.run_keys(keys, pw, shift, bits, placed, keys[placed], False, max(4096, 8 * (h + w)), limit)
+        return time.perf_counter() - began, fits
 
     halves = [(0, wall, cells[:, 0] < cut), (wall + 1, h + 2, cells[:, 0] > cut)]
-    seconds = map_tasks(solve, halves)   # the kernels release the GIL
-    learn_balance(grid, cut, seconds)
-    dijkstra.open_row(grid.free, dist, wall)
+    (top, top_fits), (bottom, bottom_fits) = map_tasks(solve, halves)   # the kernels release the GIL
+    if not (top_fits and bottom_fits):
+        return None
+    learn_balance(grid, cut, (top, bottom))
+    dijkstra.open_row(grid.free, keys, wall)
     on_cut = cells[:, 0] == cut
-    placed = dijkstra.place_sites(dist, labels, common.padded_index(cells[on_cut, 0], cells[on_cut, 1], w),
-                                  order[on_cut])
+    placed = keyed.place_keys(keys, sites[on_cut], order[on_cut], shift, bits)
     band = np.arange((wall - 1) * pw, (wall + 2) * pw)
-    band = np.concatenate([placed, band[labels[band] >= 0]])
+    band = np.concatenate([placed, band[(keys[band] >= 0) & (keys[band] != dijkstra.UNREACHED)]])
     seeds = np.empty(len(band), dtype=np.int64)
-    keys = np.empty(len(band), dtype=np.int64)
-    incremental.sort_by_bucket(band, dist, shift, seeds, keys)
-    dijkstra.run_queue(dist, labels, pw, shift, seeds, keys, True, np.zeros((2, 1)),
-                       np.zeros((1, 2)), False, capacity=max(4096, 16 * (h + w)), limit=limit)
+    seed_keys = np.empty(len(band), dtype=np.int64)
+    incremental.sort_by_bucket(band, keys, shift + bits, seeds, seed_keys)
+    if not keyed.run_keys(keys, pw, shift, bits, seeds, seed_keys, True, max(4096, 16 * (h + w)), limit):
+        return None
+    return keys
+
+
+def plain_state(free: np.ndarray, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED):
+    """The fixed-point (dist, labels) of a fresh partition by dijkstra.grow on one
+    thread, for distances beyond the keys' reach."""
+    h, w = free.shape
+    dist = np.empty((h + 2) * (w + 2), dtype=np.int64)
+    labels = np.empty(len(dist), dtype=np.int32)
+    dijkstra.init_padded(free, dist, labels, 0, h + 2)
+    placed = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w),
+                                  np.arange(len(cells), dtype=np.int32))
+    dijkstra.run_queue(dist, labels, w + 2, shift, placed, np.zeros(len(placed), dtype=np.int64), False,
+                       np.zeros((2, 1)), np.zeros((1, 2)), False, capacity=max(4096, 16 * (h + w)), limit=limit)
     return dist, labels
 
 
@@ -97,4 +166,4 @@ def learn_balance(grid: GridMap, cut: int, seconds) -> None:
     balance["share"] = float(np.clip(0.5 * balance["share"] + 0.5 * balanced, 0.25, 0.75))
 
 
-__all__ = ["split_state", "cut_row", "learn_balance", "split_balance"]
+__all__ = ["split_state", "fresh_state", "unkeyed", "fresh_keys", "split_keys", "plain_state", "cut_row", "learn_balance", "split_balance"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import anyangle, config, halves, ranges
-from ._kernels import common, dijkstra, fmm, reduce
+from ._kernels import common, dijkstra, fmm, keyed, reduce
 from ._memory import check_partition_memory
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 from ._validate import choice, flag, int_choice, radii, readonly
@@ -361,9 +361,17 @@ def _lone_field(grid: GridMap, points: np.ndarray, method: str, order: int, want
 
 def _run_dijkstra(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypoints: bool,
                   site_radius: np.ndarray | None = None):
-    cut = ranges.dijkstra_cutoff(site_radius, grid.resolution, dijkstra.fixed_point_shift(grid.free_count))
-    dist, labels, waypoints, shift = dijkstra_state(grid, pts, cells, want_waypoints, limit=cut)
-    to_metres = functools.partial(dijkstra.finalize_distance, dist, labels, grid.resolution, shift)
+    shift = dijkstra.fixed_point_shift(grid.free_count)
+    cut = ranges.dijkstra_cutoff(site_radius, grid.resolution, shift)
+    keys = None if want_waypoints else halves.fresh_keys(grid, cells, shift, cut)
+    if keys is not None:    # labels and metres from the keys in one pass
+        dist, bits = keys
+        labels, waypoints = np.empty(len(dist), dtype=np.int32), None
+        to_metres = functools.partial(keyed.keys_to_metres, dist, labels, bits, grid.resolution, shift)
+    else:                   # waypoints, or distances beyond the keys
+        labels, dist, waypoints = grow_cells(grid.free, cells, grid.world_to_grid(pts), shift, want_waypoints,
+                                             limit=cut)
+        to_metres = functools.partial(dijkstra.finalize_distance, dist, labels, grid.resolution, shift)
     if grid.free_count >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
         half = len(dist) // 2
         map_tasks(lambda span: to_metres(*span), [(0, half), (half, len(dist))])
@@ -407,10 +415,9 @@ def dijkstra_state(grid: GridMap, pts: np.ndarray, cells: np.ndarray, want_waypo
     On a map with at least ``config.SPLIT_MIN_CELLS`` free cells and two cores free the
     work is split in two halves run at once and joined exactly (see gridcov.halves);
     the result does not depend on it."""
-    h, w = grid.shape
     shift = dijkstra.fixed_point_shift(grid.free_count)
-    if not want_waypoints and h >= 64 and grid.free_count >= config.SPLIT_MIN_CELLS and worker_count() >= 2:
-        dist, labels = halves.split_state(grid, cells, shift, limit)
+    if not want_waypoints:
+        dist, labels = halves.fresh_state(grid, cells, shift, limit)
         return dist, labels, None, shift
     labels, dist, waypoints = grow_cells(grid.free, cells, grid.world_to_grid(pts), shift, want_waypoints,
                                          limit=limit)

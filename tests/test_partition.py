@@ -388,7 +388,7 @@ def test_two_core_split_equals_one_core(seed, where, n, share):
         gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS = 0, 1
         one = geodesic_voronoi(grid, sites)
         gridcov.config.THREADS = 2
-        with mock.patch.object(halves, "split_state", wraps=halves.split_state) as split:
+        with mock.patch.object(halves, "split_keys", wraps=halves.split_keys) as split:
             two = geodesic_voronoi(grid, sites)
         assert split.call_count == 1
     finally:

@@ -2,6 +2,7 @@
 
     python -m benchmarks [--quick] [--repeats N] [--only partitions,lloyd,...] [--out DIR]
                          [--max-others CORES] [--retries N] [--wait SECONDS] [--readme]
+                         [--cases 'office 1024x1024 64 sites,warehouse']
 
 Sections: partitions (gridcov's engines against scipy, scikit-image and scikit-fmm, and
 against one pass that sums each cell's moments), lloyd (one controller step against the
@@ -47,6 +48,10 @@ def main():
     parser.add_argument("--wait", type=float, default=suite.WAIT_S,
                         help="seconds to wait for an idle machine before each take (default %(default)s)")
     parser.add_argument("--readme", action="store_true", help="rewrite README's speed table from the results")
+    parser.add_argument("--cases", default="",
+                        help="partitions: only the cases whose '<label> <sites> sites' contains one of these "
+                             "comma-separated strings, e.g. 'office 1024x1024 64 sites,warehouse' (give --out "
+                             "another folder to keep the full results)")
     args = parser.parse_args()
     chosen = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = set(chosen) - set(SECTIONS)
@@ -55,6 +60,7 @@ def main():
     if args.repeats < 1 or args.retries < 0 or args.max_others < 0 or args.wait < 0:
         parser.error("--repeats must be >= 1; --retries, --max-others and --wait >= 0")
     suite.LOAD_LIMIT, suite.RETRIES, suite.WAIT_S = args.max_others, args.retries, args.wait
+    suite.CASES = tuple(c.strip() for c in args.cases.split(",") if c.strip())
     import gridcov, numba, scipy
     from gridcov._parallel import worker_count
     results = {

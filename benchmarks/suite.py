@@ -45,6 +45,7 @@ REAL_MAPS = {
 LOAD_LIMIT = 0.15   # cores other processes may hold while a figure is taken
 RETRIES = 2         # re-takes of a case taken while they held more
 WAIT_S = 60.0       # seconds to wait for an idle machine before each take
+CASES: tuple = ()   # partitions: only the cases whose "<label> <sites> sites" contains one of these
 
 
 def synthetic_map(kind: str, n: int):
@@ -181,18 +182,25 @@ def partition_case(label: str, grid, n_sites: int, repeats: int, peers_too: bool
     return row
 
 
+def chosen(label: str, n_sites: int) -> bool:
+    """Whether the partitions case is among CASES (all when it is empty)."""
+    return not CASES or any(c in f"{label} {n_sites} sites" for c in CASES)
+
+
 def section_partitions(quick: bool, repeats: int) -> list:
     rows = []
     sizes = (256, 512, 1024) if quick else (256, 512, 1024, 2048)
     for kind in ("empty", "office", "random", "maze"):
         for n in sizes:
-            rows.append(partition_case(f"{kind} {n}x{n}", synthetic_map(kind, n), 64, repeats,
-                                       peers_too=not (quick and n > 512)))
-    office = synthetic_map("office", 1024)
+            if chosen(f"{kind} {n}x{n}", 64):
+                rows.append(partition_case(f"{kind} {n}x{n}", synthetic_map(kind, n), 64, repeats,
+                                           peers_too=not (quick and n > 512)))
     for k in (16, 256) if quick else (16, 256, 1024):
-        rows.append(partition_case("office 1024x1024", office, k, repeats))
+        if chosen("office 1024x1024", k):
+            rows.append(partition_case("office 1024x1024", synthetic_map("office", 1024), k, repeats))
     for name, path in REAL_MAPS.items():
-        rows.append(partition_case(name, gridcov.load_map(path), 64, repeats))
+        if chosen(name, 64):
+            rows.append(partition_case(name, gridcov.load_map(path), 64, repeats))
     return rows
 
 

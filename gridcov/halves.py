@@ -102,17 +102,46 @@ def split_keys(grid: GridMap, cells: np.ndarray, shift: int, bits: int, limit=di
     if not (top_fits and bottom_fits):
         return None
     learn_balance(grid, cut, (top, bottom))
+    return keys if join(grid, keys, cells[cells[:, 0] == cut], order[cells[:, 0] == cut], wall, shift, bits,
+                        limit) else None
+
+
+def join(grid: GridMap, keys: np.ndarray, cut_sites: np.ndarray, cut_labels: np.ndarray, wall: int, shift: int,
+         bits: int, limit) -> bool:
+    """Open the wall (padded row ``wall``) and finish the partition, on both threads:
+    the wall row's keys from the rows beside it (and the sites on it) on this thread,
+    then each half from the wall row on its own thread, changing only its own rows
+    (they read the other's rows only where that decides nothing: a step into them,
+    which they may not take, and whether a cell is free, which never changes); again
+    until the wall row keeps its keys. Every key is then as low as any step can make
+    it, which is the one answer. False when the distances outgrew the keys."""
+    h, w = grid.shape
+    pw = w + 2
+    row = slice(wall * pw, (wall + 1) * pw)
     dijkstra.open_row(grid.free, keys, wall)
-    on_cut = cells[:, 0] == cut
-    placed = keyed.place_keys(keys, sites[on_cut], order[on_cut], shift, bits)
-    band = np.arange((wall - 1) * pw, (wall + 2) * pw)
-    band = np.concatenate([placed, band[(keys[band] >= 0) & (keys[band] != dijkstra.UNREACHED)]])
-    seeds = np.empty(len(band), dtype=np.int64)
-    seed_keys = np.empty(len(band), dtype=np.int64)
-    incremental.sort_by_bucket(band, keys, shift + bits, seeds, seed_keys)
-    if not keyed.run_keys(keys, pw, shift, bits, seeds, seed_keys, True, max(4096, 16 * (h + w)), limit):
-        return None
-    return keys
+    before = keys[row].copy()
+    keyed.place_keys(keys, common.padded_index(cut_sites[:, 0], cut_sites[:, 1], w), cut_labels, shift, bits)
+    areas = ([0, wall * pw], [(wall + 1) * pw, len(keys)])
+    while True:
+        beside = np.arange((wall - 1) * pw, (wall + 2) * pw)   # the wall row's own cells: the sites on it
+        if not _queue(keys, beside, pw, shift, bits, limit, [wall * pw, (wall + 1) * pw]):
+            return False
+        changed = np.flatnonzero(keys[row] != before) + wall * pw
+        if len(changed) == 0:
+            return True
+        if not all(map_tasks(lambda area: _queue(keys, changed, pw, shift, bits, limit, area), areas)):
+            return False
+        before = keys[row].copy()
+
+
+def _queue(keys, cells, pw, shift, bits, limit, bounds) -> bool:
+    """The keyed queue from those of ``cells`` that are reached (all settled before:
+    relabelled ties spread), changing only cells in the flat range ``bounds``."""
+    cells = cells[(keys[cells] >= 0) & (keys[cells] != dijkstra.UNREACHED)]
+    seeds = np.empty(len(cells), dtype=np.int64)
+    seed_keys = np.empty(len(cells), dtype=np.int64)
+    incremental.sort_by_bucket(cells, keys, shift + bits, seeds, seed_keys)
+    return keyed.run_keys(keys, pw, shift, bits, seeds, seed_keys, True, max(4096, 8 * pw), limit, bounds)
 
 
 def plain_state(free: np.ndarray, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED):
@@ -166,4 +195,4 @@ def learn_balance(grid: GridMap, cut: int, seconds) -> None:
     balance["share"] = float(np.clip(0.5 * balance["share"] + 0.5 * balanced, 0.25, 0.75))
 
 
-__all__ = ["split_state", "fresh_state", "unkeyed", "fresh_keys", "split_keys", "plain_state", "cut_row", "learn_balance", "split_balance"]
+__all__ = ["split_state", "fresh_state", "unkeyed", "fresh_keys", "split_keys", "join", "plain_state", "cut_row", "learn_balance", "split_balance"]

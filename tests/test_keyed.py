@@ -35,7 +35,7 @@ def _keyed_queue(free, cells, shift, limit, capacity, last=None):
     last = keyed.last_bucket(shift, bits) if last is None else last
     while True:
         answer = keyed.grow_keys(keys, w + 2, shift, bits, buckets, blen, cursor, placed, keys[placed], False,
-                                 keyed.limit_key(limit, bits), last)
+                                 keyed.limit_key(limit, bits), last, None)
         if answer == keyed.OVERFLOW:
             return None
         if answer == 0:

@@ -83,11 +83,15 @@ def place_keys(keys, seeds, seed_labels, shift, bits):
 
 
 @nb.njit(cache=True, nogil=True)
-def _lower(u, nk, ku, keys, buckets, row, n, push_all, sh):
+def _lower(u, nk, ku, keys, buckets, row, n, push_all, sh, bounds):
     """Lower cell ``u`` (key ``ku``) to key ``nk`` if that is less and queue it at
     position ``n`` of bucket ``row``; returns the bucket's new length. A cell already
     queued in that bucket is not queued twice (it is taken with the key it has then),
-    unless ``push_all`` (cells settled before this queue began, as in a join)."""
+    unless ``push_all`` (cells settled before this queue began, as in a join). Unless
+    ``bounds`` is None (that code then compiles away), cells outside the flat range
+    [bounds[0], bounds[1]) are left alone, as obstacles are."""
+    if bounds is not None:   # a select, not a branch: this function must stay inlined
+        ku = ku if (u >= bounds[0]) & (u < bounds[1]) else OBSTACLE_DIST
     if nk < ku:
         keys[u] = nk
         buckets[row, np.uint64(n)] = u
@@ -97,12 +101,14 @@ def _lower(u, nk, ku, keys, buckets, row, n, push_all, sh):
 
 
 @nb.njit(cache=True, nogil=True)
-def grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, push_all, limit, last):
+def grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, push_all, limit, last, bounds):
     """dijkstra.grow on keys, without waypoints or tracking: returns 0 when the queue is
     empty, 1 when a bucket is nearly full (enlarge ``buckets``, call again), OVERFLOW
     when the next bucket is beyond ``last`` (see ``last_bucket``). ``seeds`` are cells
     whose keys are set, ``seed_keys`` those keys in ascending bucket order; ``limit``
-    the cutoff as a key (see ``limit_key``)."""
+    the cutoff as a key (see ``limit_key``); ``bounds``: None, or the flat range
+    (uint64) of the only cells it may change (another thread may be changing the rest:
+    their keys are then read only where they decide nothing, see gridcov.halves)."""
     cap = buckets.shape[1] - _BUCKET_MARGIN
     upw = np.uint64(pw)
     one_step = np.uint64(1)
@@ -177,10 +183,10 @@ def grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, pu
             ke = keys[east]
             ks = keys[south]
             kw = keys[west]
-            n1 = _lower(north, nk, kn, keys, buckets, next1, n1, push_all, sh)
-            n1 = _lower(east, nk, ke, keys, buckets, next1, n1, push_all, sh)
-            n1 = _lower(south, nk, ks, keys, buckets, next1, n1, push_all, sh)
-            n1 = _lower(west, nk, kw, keys, buckets, next1, n1, push_all, sh)
+            n1 = _lower(north, nk, kn, keys, buckets, next1, n1, push_all, sh, bounds)
+            n1 = _lower(east, nk, ke, keys, buckets, next1, n1, push_all, sh, bounds)
+            n1 = _lower(south, nk, ks, keys, buckets, next1, n1, push_all, sh, bounds)
+            n1 = _lower(west, nk, kw, keys, buckets, next1, n1, push_all, sh, bounds)
             nk = kv + diagonal
             if nk > limit:
                 continue
@@ -194,16 +200,16 @@ def grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, pu
             fw = kw >= 0
             u = north + one_step
             ku = keys[u] if fn and fe else OBSTACLE_DIST
-            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh)
+            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh, bounds)
             u = south + one_step
             ku = keys[u] if fs and fe else OBSTACLE_DIST
-            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh)
+            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh, bounds)
             u = south - one_step
             ku = keys[u] if fs and fw else OBSTACLE_DIST
-            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh)
+            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh, bounds)
             u = north - one_step
             ku = keys[u] if fn and fw else OBSTACLE_DIST
-            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh)
+            n = _lower(u, nk, ku, keys, buckets, row, n, push_all, sh, bounds)
             n1 += (n - start) * (1 - later)
             n2 += (n - start) * later
         blen[next1] = n1
@@ -247,7 +253,7 @@ def keys_to_metres(keys, labels, bits, resolution, shift, start, stop):
         out[ui] = np.float64(k >> bits) * scale if reached else np.inf
 
 
-def run_keys(keys, pw, shift, bits, seeds, seed_keys, push_all, capacity, limit=UNREACHED) -> bool:
+def run_keys(keys, pw, shift, bits, seeds, seed_keys, push_all, capacity, limit=UNREACHED, bounds=None) -> bool:
     """``grow_keys`` until done, enlarging the buckets whenever it asks; False when the
     distances outgrew the keys (the caller starts again with dijkstra.run_queue)."""
     buckets = np.empty((4, capacity + _BUCKET_MARGIN), dtype=np.int32 if keys.shape[0] < 2 ** 31 else np.int64)
@@ -256,7 +262,8 @@ def run_keys(keys, pw, shift, bits, seeds, seed_keys, push_all, capacity, limit=
     last = last_bucket(shift, bits)
     bound = limit_key(limit, bits)
     while True:
-        answer = grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, push_all, bound, last)
+        answer = grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, push_all, bound, last,
+                           None if bounds is None else np.asarray(bounds, dtype=np.uint64))
         if answer == 0:
             return True
         if answer == OVERFLOW:

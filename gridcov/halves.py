@@ -166,11 +166,13 @@ def cut_row(grid: GridMap, cells: np.ndarray) -> int:
     h = grid.shape[0]
     above = grid.memo("free_cells_above", lambda: np.cumsum(np.count_nonzero(grid.free, axis=1)))
     share = split_balance(grid)["share"]
-    target = int(np.clip(np.searchsorted(above, share * above[-1]), 1, h - 2))
+    target = min(h - 2, max(1, int(np.searchsorted(above, share * above[-1]))))
     reach = max(1, h // 32)
     rows = np.arange(max(1, target - reach), min(h - 2, target + reach) + 1)
-    in_row = np.diff(above, prepend=0)[rows]
-    has_site = np.isin(rows, cells[:, 0])
+    in_row = above[rows] - above[rows - 1]
+    site_rows = np.zeros(h, dtype=bool)
+    site_rows[cells[:, 0]] = True
+    has_site = site_rows[rows]
     # fewest free cells, then no site, then nearest to the target
     best = np.lexsort((np.abs(rows - target), has_site, in_row))[0]
     return int(rows[best])
@@ -192,7 +194,7 @@ def learn_balance(grid: GridMap, cut: int, seconds) -> None:
     per_top, per_bottom = seconds[0] / top, seconds[1] / bottom
     balanced = per_bottom / (per_top + per_bottom)
     balance = split_balance(grid)
-    balance["share"] = float(np.clip(0.5 * balance["share"] + 0.5 * balanced, 0.25, 0.75))
+    balance["share"] = min(0.75, max(0.25, 0.5 * balance["share"] + 0.5 * balanced))   # floats: np.clip is slow
 
 
 __all__ = ["split_state", "fresh_state", "unkeyed", "fresh_keys", "split_keys", "join", "plain_state", "cut_row", "learn_balance", "split_balance"]

@@ -32,7 +32,7 @@ from .common import SQRT2, diagonal_sides, neighbour
 MAX_SHIFT = 44
 UNREACHED = np.int64(np.iinfo(np.int64).max)
 OBSTACLE_DIST = np.int64(-1)
-_BUCKET_MARGIN = 8  # a popped cell pushes at most 8 entries
+BUCKET_MARGIN = 8  # a popped cell pushes at most 8 entries
 
 
 @nb.njit(cache=True, nogil=True)
@@ -164,7 +164,7 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
     None is a type to numba: without waypoints or tracking, their code is not compiled
     into the loop at all (a fresh partition's queue is then 1.15x faster, measured).
     """
-    cap = buckets.shape[1] - _BUCKET_MARGIN
+    cap = buckets.shape[1] - BUCKET_MARGIN
     # unsigned cell and bucket indices: numba checks every signed index for a negative
     # value to wrap around, which costs 15-20 % here (measured)
     upw = np.uint64(pw)
@@ -371,11 +371,11 @@ def bucket_store(capacity: int, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
     """Four FIFO buckets of ``capacity`` entries (plus margin) and their lengths; int32
     entries when every flat index fits."""
     dtype = np.int32 if n_cells < 2 ** 31 else np.int64
-    return (np.empty((4, capacity + _BUCKET_MARGIN), dtype=dtype), np.zeros(4, dtype=np.int64))
+    return (np.empty((4, capacity + BUCKET_MARGIN), dtype=dtype), np.zeros(4, dtype=np.int64))
 
 
 def enlarge(buckets: np.ndarray) -> np.ndarray:
     """A bucket store of twice the capacity holding the same entries."""
-    bigger = np.empty((4, 2 * (buckets.shape[1] - _BUCKET_MARGIN) + _BUCKET_MARGIN), dtype=buckets.dtype)
+    bigger = np.empty((4, 2 * (buckets.shape[1] - BUCKET_MARGIN) + BUCKET_MARGIN), dtype=buckets.dtype)
     bigger[:, : buckets.shape[1]] = buckets
     return bigger

@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 from .common import SQRT2
-from .dijkstra import _BUCKET_MARGIN, OBSTACLE_DIST, UNREACHED
+from .dijkstra import BUCKET_MARGIN, OBSTACLE_DIST, UNREACHED, bucket_store, enlarge
 
 OVERFLOW = 2   # grow_keys's answer when distances no longer fit the keys
 
@@ -109,7 +109,7 @@ def grow_keys(keys, pw, shift, bits, buckets, blen, cursor, seeds, seed_keys, pu
     the cutoff as a key (see ``limit_key``); ``bounds``: None, or the flat range
     (uint64) of the only cells it may change (another thread may be changing the rest:
     their keys are then read only where they decide nothing, see gridcov.halves)."""
-    cap = buckets.shape[1] - _BUCKET_MARGIN
+    cap = buckets.shape[1] - BUCKET_MARGIN
     upw = np.uint64(pw)
     one_step = np.uint64(1)
     sh = shift + bits
@@ -256,8 +256,7 @@ def keys_to_metres(keys, labels, bits, resolution, shift, start, stop):
 def run_keys(keys, pw, shift, bits, seeds, seed_keys, push_all, capacity, limit=UNREACHED, bounds=None) -> bool:
     """``grow_keys`` until done, enlarging the buckets whenever it asks; False when the
     distances outgrew the keys (the caller starts again with dijkstra.run_queue)."""
-    buckets = np.empty((4, capacity + _BUCKET_MARGIN), dtype=np.int32 if keys.shape[0] < 2 ** 31 else np.int64)
-    blen = np.zeros(4, dtype=np.int64)
+    buckets, blen = bucket_store(capacity, keys.shape[0])
     cursor = np.zeros(4, dtype=np.int64)
     last = last_bucket(shift, bits)
     bound = limit_key(limit, bits)
@@ -268,6 +267,4 @@ def run_keys(keys, pw, shift, bits, seeds, seed_keys, push_all, capacity, limit=
             return True
         if answer == OVERFLOW:
             return False
-        bigger = np.empty((4, 2 * (buckets.shape[1] - _BUCKET_MARGIN) + _BUCKET_MARGIN), dtype=buckets.dtype)
-        bigger[:, : buckets.shape[1]] = buckets
-        buckets = bigger
+        buckets = enlarge(buckets)

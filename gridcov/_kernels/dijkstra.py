@@ -111,28 +111,6 @@ def _record_change(affected, gained, labels, u, lab, upw, pw):
 
 
 @nb.njit(cache=True, nogil=True)
-def _relax(u, nd, du, lab, dist, labels, buckets, row, n, push_ties, affected, gained, upw, pw):
-    """One step of the queue onto cell ``u`` (distance ``du``) at ``nd`` from site ``lab``:
-    lower it, or give an equal-length tie to the lower label, and queue it at position
-    ``n`` of bucket ``row``; returns the bucket's new length. A small function LLVM
-    inlines; ``affected`` is None when no change is tracked (that branch compiles away)."""
-    if nd < du:
-        if affected is not None:   # what changed, for the update's moments
-            _record_change(affected, gained, labels, u, lab, upw, pw)
-        dist[u] = nd
-        labels[u] = lab
-        buckets[row, np.uint64(n)] = u
-        return n + 1
-    if nd == du and lab < labels[u]:
-        if affected is not None:
-            _record_change(affected, gained, labels, u, lab, upw, pw)
-        labels[u] = lab
-        buckets[row, np.uint64(n)] = u
-        return n + push_ties
-    return n
-
-
-@nb.njit(cache=True, nogil=True)
 def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_ties,
          waypoint, site_rc, row0, col0, affected, gained, limit):
     """Run the bucket queue from ``seeds`` until it is empty (returns 0) or a bucket is
@@ -236,18 +214,70 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             north = v - upw
             south = v + upw
             dn = dist[north]
-            east = v + one_step
-            west = v - one_step
-            de = dist[east]
+            de = dist[v + one_step]
             ds = dist[south]
-            dw = dist[west]
-            # the eight steps written out, each one _relax: as loops over tuples of
-            # neighbours the queue was 1.2-1.5x slower (measured)
+            dw = dist[v - one_step]
+            # the eight steps spelled out: as loops over tuples of neighbours the
+            # queue was 1.2-1.5x slower (measured), one branch for all directions; as
+            # calls of one small function, LLVM did not inline it where changes are
+            # tracked and an incremental update's queue was 3-4x slower (measured)
             nd = dv + one
-            n1 = _relax(north, nd, dn, lab, dist, labels, buckets, next1, n1, push_ties, affected, gained, upw, pw)
-            n1 = _relax(east, nd, de, lab, dist, labels, buckets, next1, n1, push_ties, affected, gained, upw, pw)
-            n1 = _relax(south, nd, ds, lab, dist, labels, buckets, next1, n1, push_ties, affected, gained, upw, pw)
-            n1 = _relax(west, nd, dw, lab, dist, labels, buckets, next1, n1, push_ties, affected, gained, upw, pw)
+            u = north
+            if nd < dn:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == dn and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
+            u = v + one_step
+            if nd < de:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == de and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
+            u = south
+            if nd < ds:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == ds and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
+            u = v - one_step
+            if nd < dw:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += 1
+            elif nd == dw and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[next1, np.uint64(n1)] = u
+                n1 += push_ties
             if dv + diagonal > limit:  # cutoff
                 continue
             # diagonals: only where both orthogonal cells beside the step are free
@@ -262,16 +292,64 @@ def grow(dist, labels, pw, shift, buckets, blen, cursor, seeds, seed_keys, push_
             fw = dw >= 0
             u = north + one_step
             du = dist[u] if fn and fe else OBSTACLE_DIST
-            n = _relax(u, nd, du, lab, dist, labels, buckets, row, n, push_ties, affected, gained, upw, pw)
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
             u = south + one_step
             du = dist[u] if fs and fe else OBSTACLE_DIST
-            n = _relax(u, nd, du, lab, dist, labels, buckets, row, n, push_ties, affected, gained, upw, pw)
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
             u = south - one_step
             du = dist[u] if fs and fw else OBSTACLE_DIST
-            n = _relax(u, nd, du, lab, dist, labels, buckets, row, n, push_ties, affected, gained, upw, pw)
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
             u = north - one_step
             du = dist[u] if fn and fw else OBSTACLE_DIST
-            n = _relax(u, nd, du, lab, dist, labels, buckets, row, n, push_ties, affected, gained, upw, pw)
+            if nd < du:
+                if affected is not None:   # what changed, for the update's moments
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                dist[u] = nd
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += 1
+            elif nd == du and lab < labels[u]:
+                if affected is not None:
+                    _record_change(affected, gained, labels, u, lab, upw, pw)
+                labels[u] = lab
+                buckets[row, np.uint64(n)] = u
+                n += push_ties
             n1 += (n - start) * (1 - later)
             n2 += (n - start) * later
         blen[next1] = n1

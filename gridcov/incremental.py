@@ -99,6 +99,7 @@ class IncrementalPartition:
         moved_cells = float(last.area[moved].sum() / grid.cell_area)
         if moved_cells * (1 + 2 * self._holes_per_cell) > config.INCREMENTAL_MAX_WORK * grid.free_count:
             return self._fresh(pts, cells, snapped, int(moved.sum()))
+        self._own_state()
         h, w = grid.shape
         pw = w + 2
         boxes = np.ascontiguousarray(last.bounding_boxes, dtype=np.int64)
@@ -163,6 +164,7 @@ class IncrementalPartition:
             raise ValueError("part: expected a Dijkstra partition of this map and density")
         if part is self._last:
             return
+        self._own_state()
         labels, metres = part.flat_labels, part.flat_distance
         h, w = self.grid.shape
         journal = self._journal
@@ -228,12 +230,27 @@ class IncrementalPartition:
         return sums, boxes
 
     def _fresh(self, pts, cells, snapped, moved: int) -> Partition:
-        self._dist, self._labels, _, self._shift = dijkstra_state(self.grid, pts, cells)
+        dist, labels, _, self._shift = dijkstra_state(self.grid, pts, cells)
+        # the new state is turned into metres in place and published, as geodesic_voronoi
+        # does (no copy); an incremental update after it gets it back (see _own_state)
+        self._dist = self._labels = None
         self.last_update = {"mode": "full", "moved": moved}
-        return self._publish(pts, cells, snapped)
+        return self._publish(pts, cells, snapped, fresh=(dist, labels))
+
+    def _own_state(self) -> None:
+        """The fixed-point state of the last partition, when its arrays were published in
+        place (after a fresh partition): the labels copied, the distances rebuilt from
+        the metres (exactly; see _kernels.incremental.fixed_point_state)."""
+        if self._dist is not None:
+            return
+        last = self._last
+        self._labels = last.flat_labels.copy()
+        self._dist = np.empty(len(self._labels), dtype=np.int64)
+        incremental.fixed_point_state(last.flat_distance, self._labels, self.grid.free,
+                                      self.grid.resolution / 2.0 ** self._shift, self.grid.shape[1] + 2, self._dist)
 
     def _publish(self, pts, cells, snapped, reuse: Partition | None = None, changed=None,
-                 redo=None) -> Partition:
+                 redo=None, fresh=None) -> Partition:
         """The new Partition. Its flat arrays: the last partition's when nothing moved;
         else a buffer no one holds any more (that of a partition two updates back, say),
         brought up to date on the boxes ``changed`` since it was written (all of it after
@@ -249,11 +266,19 @@ class IncrementalPartition:
                     held["stale"] = None if changed is None else held["stale"] + [changed]
             if self._journal is not None and self._journal["boxes"] is not None:
                 self._journal["boxes"] = None if changed is None else self._journal["boxes"] + [changed]
-            labels, dist, stale = self._recycled_buffers()
-            moments = self._bring_up_to_date(labels, dist, stale, redo, len(cells))
+            if fresh is not None:
+                labels, dist = fresh[1], fresh[0].view(np.float64)
+                moments = self._whole_pass(fresh[0], fresh[1], dist, labels, len(cells), outside=True)
+                pw = self.grid.shape[1] + 2
+                dist[:pw] = np.inf          # the padding rows
+                dist[-pw:] = np.inf
+            else:
+                labels, dist, stale = self._recycled_buffers()
+                moments = self._bring_up_to_date(labels, dist, stale, redo, len(cells))
             readonly(labels)
             readonly(dist)
-            self._buffers.append({"labels": labels, "dist": dist, "stale": []})
+            # a view's views hold its base, not it: the fixed-point array under the metres
+            self._buffers.append({"labels": labels, "dist": dist, "stale": [], "base": dist.base})
             del self._buffers[:-3]   # this one, the last one, and one free to recycle
         part = Partition.from_flat(self.grid, readonly(pts), readonly(cells), "dijkstra", self.density,
                                    readonly(snapped), labels, dist, moments=moments)
@@ -288,15 +313,22 @@ class IncrementalPartition:
                     incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
                                              labels, w + 2, stale, self._spans)
                 return self._moments_of(*redo)
+        return self._whole_pass(self._dist, self._labels, dist, labels, n_sites, outside=False)
+
+    def _whole_pass(self, state_dist, state_labels, dist, labels, n_sites: int, outside: bool):
+        """Write metres and labels from the fixed-point state over every row's free span
+        (``outside``: and inf beside it) and sum every label's moments, in one pass."""
         # the moments' row chunks (fixed, for the bits), shared between the threads by
         # their free cells: one kernel call on each thread
+        w = self.grid.shape[1]
         edges, shares = self._chunks
         n_chunks = len(edges) - 1
         sums, bbox = chunk_sums(n_sites, n_chunks)
         scale = self.grid.resolution / 2.0 ** self._shift
         flat_density = np.ascontiguousarray(self.density).reshape(-1)
-        map_tasks(lambda chunks: incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2,
-                                                            edges, chunks, self._spans, dist, labels, sums, bbox),
+        map_tasks(lambda chunks: incremental.publish_chunks(state_dist, state_labels, scale, flat_density, w, w + 2,
+                                                            edges, chunks, self._spans, dist, labels, sums, bbox,
+                                                            outside),
                   shares if worker_count() >= 2 else [np.arange(n_chunks)])
         return combined(list(zip(sums, bbox)))
 
@@ -370,7 +402,9 @@ def _chunk_shares(spans: np.ndarray, h: int) -> tuple[np.ndarray, list]:
 def _unheld(held: dict) -> bool:
     """Whether no partition or view holds a published buffer pair any more."""
     # references: the dict's, and getrefcount's argument; a Partition or a view adds one
-    return sys.getrefcount(held["labels"]) <= 2 and sys.getrefcount(held["dist"]) <= 2
+    # (to the metres, or to the array under them that they view: also the metres' own)
+    return sys.getrefcount(held["labels"]) <= 2 and sys.getrefcount(held["dist"]) <= 2 and \
+        (held["base"] is None or sys.getrefcount(held["base"]) <= 3)
 
 
 def _area(boxes: np.ndarray) -> int:

@@ -121,10 +121,7 @@ class IncrementalPartition:
         holes = sum(r[0] for r in results)
         new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
         taken = self._labels[new_sites]      # a site on a cell another label held: it changes too
-        for k, s in zip(np.flatnonzero(moved), new_sites):
-            if self._dist[s] != 0 or not (0 <= self._labels[s] < k):
-                self._dist[s] = 0
-                self._labels[s] = k
+        incremental.place_moved(self._dist, self._labels, new_sites, np.flatnonzero(moved).astype(np.int32))
         # a cell both threads list is harmless: a second seed pops and lowers nothing
         found = np.concatenate(listed + [new_sites])
         found = found[self._labels[found] >= 0]   # listed, then made a hole
@@ -208,14 +205,11 @@ class IncrementalPartition:
         old = last.moments_and_boxes[1][changed]
         got = gained[changed]
         got = np.where(got == top, top, got - 1)        # padded rows and columns to the map's
-        regions = np.column_stack([np.minimum(old[:, 0], got[:, 0]), np.maximum(old[:, 1], got[:, 1]),
-                                   np.minimum(old[:, 2], got[:, 2]), np.maximum(old[:, 3], got[:, 3])])
-        here = moved[changed]
-        site = cells[changed][here]
-        regions[here, 0] = np.minimum(regions[here, 0], site[:, 0])
-        regions[here, 1] = np.maximum(regions[here, 1], site[:, 0])
-        regions[here, 2] = np.minimum(regions[here, 2], site[:, 1])
-        regions[here, 3] = np.maximum(regions[here, 3], site[:, 1])
+        # each moved label's new site cell, as a box (row, row, col, col); empty otherwise
+        site = np.where(moved[changed][:, None], cells[changed][:, [0, 0, 1, 1]], [top, -1, top, -1])
+        regions = np.empty_like(old)
+        regions[:, 0::2] = np.minimum(np.minimum(old[:, 0::2], got[:, 0::2]), site[:, 0::2])
+        regions[:, 1::2] = np.maximum(np.maximum(old[:, 1::2], got[:, 1::2]), site[:, 1::2])
         return regions
 
     def _moments_of(self, changed, regions):

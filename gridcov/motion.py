@@ -194,7 +194,7 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     paths = tuple(xy[offsets[i]:offsets[i + 1]] for i in range(n))
     new = xy[offsets[1:] - 1]                       # each path's last point (a copy)
     reached = ~stays & (moved >= np.hypot(*(goal_rc - start_rc).T) - 1e-12) & \
-        np.isclose(np.hypot(*(new - goals).T), 0.0, atol=1e-9 * max(1.0, res))
+        (np.hypot(*(new - goals).T) <= 1e-9 * max(1.0, res))     # np.isclose(..., 0.0, atol), cheaper
     new[reached] = goals[reached]   # no round-off from the cell-coordinate trip
     new[stays] = positions[stays]
     return new, moved * res, paths

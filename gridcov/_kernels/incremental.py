@@ -128,6 +128,19 @@ def refill(dist, labels, pw, shift, boxes, moved, new_cells, marks, out_cells):
 
 
 @nb.njit(cache=True, nogil=True)
+def place_moved(dist, labels, new_sites, moved_labels):
+    """Give each moved site's new cell (flat ``new_sites``, labels ``moved_labels``
+    ascending) distance 0 and its label, unless a lower label holds it at 0 already
+    (a robot that did not move, or a moved one placed before)."""
+    for j in range(new_sites.shape[0]):
+        s = new_sites[j]
+        k = moved_labels[j]
+        if dist[s] != 0 or not (0 <= labels[s] < k):
+            dist[s] = 0
+            labels[s] = k
+
+
+@nb.njit(cache=True, nogil=True)
 def sort_by_bucket(cells, dist, shift, out_cells, out_keys):
     """Counting sort of cells by bucket (distance >> shift); within a bucket the order
     of ``cells`` is kept. The queue needs only bucket order."""

@@ -166,7 +166,16 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     dist.reshape(h + 2, w + 2)[1:-1, 1:-1][free] = 0
     reach = np.empty(h * w, dtype=np.uint8)
     octile_reach(dist, w + 2, sr, sc, 0, h - 1, 0, w - 1, reach)
-    np.testing.assert_array_equal(reach.reshape(h, w).astype(bool), np.isclose(exact, octile, rtol=1e-12))
+    expected = np.isclose(exact, octile, rtol=1e-12)
+    np.testing.assert_array_equal(reach.reshape(h, w).astype(bool), expected)
+    # on a box around the site (as refill sweeps it), the same marks: an octile-short
+    # path never leaves the rectangle between its ends
+    r0, r1 = rng.integers(0, sr + 1), rng.integers(sr, h)
+    c0, c1 = rng.integers(0, sc + 1), rng.integers(sc, w)
+    boxed = np.empty((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.uint8)
+    octile_reach(dist, w + 2, sr, sc, r0, r1, c0, c1, boxed)
+    np.testing.assert_array_equal(boxed.reshape(r1 - r0 + 1, c1 - c0 + 1).astype(bool),
+                                  expected[r0:r1 + 1, c0:c1 + 1])
 
 
 @pytest.mark.parametrize("seed", range(6))

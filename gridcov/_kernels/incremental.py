@@ -20,34 +20,61 @@ def octile_reach(dist, pw, sr, sc, r0, r1, c0, c1, reach):
     joined to (sr, sc) by a free path as short as the octile distance: a path that only
     takes steps that keep it octile-short (along the longer axis, or diagonal with both
     side cells free). Swept one quadrant at a time outward from (sr, sc), so each cell
-    looks only at neighbours already decided. ``dist`` < 0 marks obstacles. Indices are
-    cast to unsigned where they are used: no check for a negative index (20 % faster)."""
+    looks only at neighbours already decided. ``dist`` < 0 marks obstacles. A row of a
+    quadrant is taken in three parts, so that no cell compares its offsets: nearer the
+    site's column than its row (reached from the row before), on the diagonal, and
+    beyond it (from the cell before). Indices are cast to unsigned where they are used:
+    no check for a negative index (20 % faster)."""
     width = c1 - c0 + 1
     for sgr in (-1, 1):
         for sgc in (-1, 1):
             r = sr
+            end = c1 if sgc > 0 else c0            # the quadrant's last column
+            span = (end - sc) * sgc                # its columns beyond sc
             while r0 <= r <= r1:
                 a = abs(r - sr)
                 row = (r - r0) * width - c0
                 toward = row - sgr * width  # the row one step nearer sr
                 base = (r + 1) * pw + 1
-                c = sc
-                while c0 <= c <= c1:
-                    b = abs(c - sc)
-                    ok = 0
-                    if dist[np.uint64(base + c)] >= 0:
-                        if a == 0 and b == 0:
-                            ok = 1
-                        elif a > b:
+                beside = base - sgr * pw    # the same row of the map one step nearer sr
+                if a == 0:
+                    # the site's row: the site, then each cell from the one before it
+                    ok = 1 if dist[np.uint64(base + sc)] >= 0 else 0
+                    reach[np.uint64(row + sc)] = ok
+                    for b in range(1, span + 1):
+                        c = sc + sgc * b
+                        if ok and dist[np.uint64(base + c)] < 0:
+                            ok = 0
+                        reach[np.uint64(row + c)] = ok
+                else:
+                    # b < a: from the cell one row nearer (the corner rule for b > 0)
+                    for b in range(0, min(a - 1, span) + 1):
+                        c = sc + sgc * b
+                        ok = 0
+                        if dist[np.uint64(base + c)] >= 0:
                             ok = reach[np.uint64(toward + c)]
-                        elif b > a:
-                            ok = reach[np.uint64(row + c - sgc)]
-                        if not ok and a > 0 and b > 0 and reach[np.uint64(toward + c - sgc)]:
-                            # the corner rule: both cells beside the diagonal step free
-                            if dist[np.uint64(base - sgr * pw + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
+                            if not ok and b > 0 and reach[np.uint64(toward + c - sgc)]:
+                                if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
+                                    ok = 1
+                        reach[np.uint64(row + c)] = ok
+                    # b == a: the diagonal step only
+                    if a <= span:
+                        c = sc + sgc * a
+                        ok = 0
+                        if dist[np.uint64(base + c)] >= 0 and reach[np.uint64(toward + c - sgc)]:
+                            if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
                                 ok = 1
-                    reach[np.uint64(row + c)] = ok
-                    c += sgc
+                        reach[np.uint64(row + c)] = ok
+                    # b > a: from the cell before in the row (the corner rule too)
+                    for b in range(a + 1, span + 1):
+                        c = sc + sgc * b
+                        ok = 0
+                        if dist[np.uint64(base + c)] >= 0:
+                            ok = reach[np.uint64(row + c - sgc)]
+                            if not ok and reach[np.uint64(toward + c - sgc)]:
+                                if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
+                                    ok = 1
+                        reach[np.uint64(row + c)] = ok
                 r += sgr
 
 
@@ -99,6 +126,12 @@ def refill(dist, labels, pw, shift, boxes, moved, new_cells, marks, out_cells):
                 if reach[row + np.uint64(c)]:
                     b = abs(c - sc)
                     dist[i] = max(a, b) * one + min(a, b) * (diagonal - one)
+                    # inside the cell (most cells): all eight neighbours its own, nothing
+                    # to list; one test before the general loop
+                    if labels[i - up] == own and labels[i + up] == own and labels[i - u1] == own and \
+                            labels[i + u1] == own and labels[i - up + u1] == own and labels[i + up + u1] == own and \
+                            labels[i + up - u1] == own and labels[i - up - u1] == own:
+                        continue
                     # N, E, S, W, NE, SE, SW, NW; diagonal neighbours count whether or not
                     # the step is legal: a superset is harmless (a seed that lowers nothing
                     # costs one pop)

@@ -179,6 +179,46 @@ def test_a_dead_or_stopped_robot_is_reported_by_id_within_the_phase_deadline(how
     assert not alive(victim)                                   # a stopped robot is killed, not left behind
 
 
+def test_a_robot_stopped_halfway_through_an_answer_holds_up_nobody_else():
+    """With one reply queue for all, a robot stopped while it sends holds the queue's write
+    lock (or leaves the reader inside its half message) and the others' answers never
+    arrive: the whole team was reported lost."""
+    import multiprocessing as mp
+    import queue
+
+    from gridcov.distributed.processes import Replies
+    from reply_doubles import answer, half_answer_then_stop
+
+    ctx = mp.get_context("spawn")
+    replies = Replies(ctx)
+    stopped = ctx.Process(target=half_answer_then_stop, args=(replies.add(1),), daemon=True)
+    stopped.start()
+    replies.started(1)
+    others = []
+    try:
+        for _ in range(600):                                   # a bounded wait for the stop, not a timing check
+            with open(f"/proc/{stopped.pid}/stat") as f:
+                if f.read().rsplit(")", 1)[1].split()[0] in ("T", "t"):
+                    break
+            time.sleep(0.1)
+        else:
+            pytest.fail("the robot did not stop itself")
+        for i in (0, 2):
+            others.append(ctx.Process(target=answer, args=(replies.add(i), i), daemon=True))
+            others[-1].start()
+            replies.started(i)
+        got = sorted(replies.get(timeout=60) for _ in others)
+        assert got == [(0, "phase", 0), (2, "phase", 2)]
+        with pytest.raises(queue.Empty):
+            replies.get(timeout=0.5)
+    finally:
+        stopped.kill()
+        for proc in [stopped, *others]:
+            proc.join(timeout=10)
+        replies.close()
+    assert not [t for t in threading.enumerate() if t.name.startswith("gridcov-robot-")]   # every reader ended
+
+
 def test_a_robot_killed_mid_run_is_a_fault_when_faults_are_allowed(monkeypatch):
     """kill -9 of a real robot process at step 4: with robot_loss="fault" the team goes on
     without it, as with a scheduled fault; by default the run stops naming it, keeping

@@ -1,9 +1,11 @@
 """Every robot in its own operating-system process.
 
 Each robot runs the same :class:`RobotAgent` in a process of its own (multiprocessing,
-``spawn`` context: a fresh interpreter, nothing inherited). It owns a command queue and
-answers on a shared reply queue; what crosses is the phase number, the delivered message
-bytes and, back, the bytes it sends and its telemetry. The medium stays in the parent
+``spawn`` context: a fresh interpreter, nothing inherited). It owns a command queue and a
+reply pipe of its own, read in the parent by a thread of its own, so a robot stopped or
+killed halfway through an answer holds up nobody else (a shared reply queue has one write
+lock, and a reader blocked in one robot's half message). What crosses is the phase
+number, the delivered message bytes and, back, the bytes it sends and its telemetry. The medium stays in the parent
 (it is the radio: it alone knows where everyone is), so loss and delay are drawn in the
 same order as in process and the results are the same to the bit.
 
@@ -64,22 +66,70 @@ def _robot_main(robot_id: int, spec: dict, commands, replies, parent: int) -> No
     threading.Thread(target=_watch_parent, args=(parent,), name="gridcov-parent-watch", daemon=True).start()
     try:
         agent = build_agent(spec)
-        replies.put((robot_id, "ready", None))
+        replies.send(("ready", None))
         while True:
             command = commands.get()
             if command[0] == "phase":
                 _, k, t, inbox = command
-                replies.put((robot_id, "phase", agent.phase(k, t, inbox)))
+                replies.send(("phase", agent.phase(k, t, inbox)))
             elif command[0] == "finish":
-                replies.put((robot_id, "finish", agent.provenance))
+                replies.send(("finish", agent.provenance))
             else:
                 return
     except BaseException as exc:  # report, do not hang the parent
-        replies.put((robot_id, "error", f"{type(exc).__name__}: {exc}"))
+        replies.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
+class Replies:
+    """The robots' answers, each robot on a pipe of its own.
+
+    :meth:`add` opens robot ``i``'s pipe and returns its sending end, to hand to the
+    robot's process (and then :meth:`started`, which closes the parent's copy, so the pipe
+    ends when the robot does). A thread per robot reads its pipe into one local queue;
+    :meth:`get` takes from it. A robot stopped or killed mid-answer blocks only its own
+    reader, which ends when the robot's process is gone."""
+
+    def __init__(self, ctx):
+        self._ctx = ctx
+        self._queue = queue.Queue()
+        self._senders, self._readers = {}, {}
+
+    def add(self, i: int):
+        receiver, sender = self._ctx.Pipe(duplex=False)
+        self._senders[i] = sender
+        thread = threading.Thread(target=self._read, args=(i, receiver), name=f"gridcov-robot-{i}-replies",
+                                  daemon=True)
+        thread.start()
+        self._readers[i] = thread
+        return sender
+
+    def started(self, i: int) -> None:
+        self._senders.pop(i).close()
+
+    def _read(self, i: int, receiver) -> None:
+        with receiver:
+            while True:
+                try:
+                    got, value = receiver.recv()
+                except (EOFError, OSError):      # the robot is gone (a half answer included)
+                    return
+                self._queue.put((i, got, value))
+
+    def get(self, timeout: float) -> tuple:
+        """(robot, kind, value) of the next answer; queue.Empty after ``timeout`` s."""
+        return self._queue.get(timeout=timeout)
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Wait for the readers, whose robots' processes have ended."""
+        for sender in self._senders.values():
+            sender.close()
+        self._senders.clear()
+        for thread in self._readers.values():
+            thread.join(timeout=timeout)
 
 
 class ProcessTeam:
-    """One process per robot, spoken to through queues."""
+    """One process per robot, spoken to through a command queue and a reply pipe each."""
 
     def __init__(self, specs: list[dict], *, phase_timeout: float = PHASE_TIMEOUT_S,
                  start_timeout: float = START_TIMEOUT_S):
@@ -87,16 +137,18 @@ class ProcessTeam:
         self.phase_timeout = float(phase_timeout)
         self.start_timeout = float(start_timeout)
         self._warm = set()       # phases run once: the first run of each compiles (or loads) kernels
-        self._replies = ctx.Queue()
+        self._replies = Replies(ctx)
         self._commands = {}
         self._procs = {}
         try:
             for spec in specs:
                 i = spec["robot_id"]
                 self._commands[i] = ctx.Queue()
-                proc = ctx.Process(target=_robot_main, args=(i, spec, self._commands[i], self._replies, os.getpid()),
+                proc = ctx.Process(target=_robot_main,
+                                   args=(i, spec, self._commands[i], self._replies.add(i), os.getpid()),
                                    name=f"gridcov-robot-{i}", daemon=True)
                 proc.start()
+                self._replies.started(i)
                 self._procs[i] = proc
             self._collect(set(self._procs), "ready", "start", float(start_timeout))
         except BaseException:
@@ -181,9 +233,10 @@ class ProcessTeam:
             if proc.is_alive():
                 proc.kill()
                 proc.join(timeout=5)
-        for q in [*self._commands.values(), self._replies]:
+        for q in self._commands.values():
             q.close()
             q.join_thread()
+        self._replies.close()
 
 
 def _ended(code: int) -> str:

@@ -3,8 +3,12 @@ ROS_DOMAIN_ID per test, and bounded waits."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
+import tempfile
 import time
+from pathlib import Path
 
 import pytest
 
@@ -32,7 +36,33 @@ def wait_for(condition, timeout: float, what: str, poll: float = 0.05):
         time.sleep(poll)
 
 
-_DOMAINS = iter(range(1 + (os.getpid() % 10) * 10, 1 + (os.getpid() % 10) * 10 + 10))
+#: ROS domains the tests take (0, the default, is left to the user's own robots).
+DOMAINS = range(1, 102)
+_LOCKS = Path(tempfile.gettempdir()) / "gridcov-ros-domains"
+_last = [0]        # the domain this process took last: the next test takes a later one
+
+
+@contextlib.contextmanager
+def own_domain():
+    """A ROS domain id no other process on this machine holds while the block runs: an
+    exclusive lock on a file per domain. Tests of two pytest runs at once (two CI jobs,
+    two checkouts) in one domain hear each other: another run's recorder counts as a
+    subscriber, and a robot waiting for a listener may then start before the test's own
+    recorder is matched (which then misses its first frames)."""
+    _LOCKS.mkdir(exist_ok=True)
+    for domain in sorted(DOMAINS, key=lambda d: (d <= _last[0], d)):
+        with open(_LOCKS / f"{domain}.lock", "a") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                continue
+            _last[0] = domain
+            try:
+                yield domain
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+            return
+    raise AssertionError(f"every ROS domain {DOMAINS.start}-{DOMAINS.stop - 1} is held by another process")
 
 
 @pytest.fixture
@@ -40,16 +70,13 @@ def ros_env(monkeypatch, tmp_path):
     """A ROS_DOMAIN_ID of this test's own, on this machine only, logs in tmp_path; yields
     the domain id. Subprocesses inherit it."""
     require("rclpy")
-    try:
-        domain = next(_DOMAINS)
-    except StopIteration:  # more than 10 ROS tests in one process: wrap round
-        domain = 101
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_LOCALHOST_ONLY", "1")
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "ros_log"))
-    monkeypatch.setenv("PYTHONUNBUFFERED", "1")
-    yield domain
+    with own_domain() as domain:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+        monkeypatch.setenv("ROS_LOCALHOST_ONLY", "1")
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "ros_log"))
+        monkeypatch.setenv("PYTHONUNBUFFERED", "1")
+        yield domain
 
 
 class Spinner:

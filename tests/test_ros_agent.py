@@ -63,6 +63,17 @@ def agent(name, team, *args, log):
         return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err, cwd=ROOT)
 
 
+def test_two_test_runs_at_once_take_different_ros_domains():
+    from ros_support import own_domain
+
+    child = ("import sys; sys.path.insert(0, sys.argv[1]); from ros_support import own_domain\n"
+             "with own_domain() as d: print(d)")
+    with own_domain() as mine:
+        theirs = subprocess.run([sys.executable, "-c", child, str(Path(__file__).parent)], capture_output=True,
+                                text=True, timeout=120, check=True).stdout
+    assert int(theirs) != mine
+
+
 def test_lockstep_agents_equal_the_in_process_run(ros_env, tmp_path):
     grid, path = small_map(tmp_path)
     start = np.array([[0.325, 0.225], [0.525, 0.275], [0.275, 0.675], [0.725, 0.475]])

@@ -13,10 +13,12 @@ range is a filter at the receiver, as the simulated medium applies it at the sen
 Two ways to step:
 
 * **lock-step** (``--lockstep``): the team first says hello until everyone hears
-  everyone; then phase k of step t starts when every live teammate has finished phase
-  k - 1. The robot moves itself as the simulated robots do. With every teammate in the
-  same run, positions and messages equal those of the in-process distributed run. A
-  teammate silent for ``--timeout`` seconds is left out of the barrier until heard.
+  everyone and every radio subscriber (the team's and ``--listeners`` more) has
+  acknowledged this robot's hello; then phase k of step t starts when every live
+  teammate has finished phase k - 1. The robot moves itself as the simulated robots
+  do. With every teammate in the same run, positions and messages equal those of the
+  in-process distributed run. A teammate silent for ``--timeout`` seconds is left out
+  of the barrier until heard.
 * **live** (default): step t runs at wall-clock time t / rate (robots with synchronised
   clocks step together without a barrier), the robot's position is its pose topic, and
   its goal goes to ``/<name>/goal_pose`` for Nav2 when it moved more than ``min_move``.
@@ -191,25 +193,29 @@ class _Robot:
         o = self.options
         others = self.team_ids - {self.me}
         deadline = time.monotonic() + o.wait
-        last_sent = 0.0
+        last_sent, final = 0.0, False
         while True:
             heard = set(self.radio.hellos) | {self.me}
             full = all(self.radio.hellos.get(j, set()) >= self.team_ids for j in others)
             # the team's subscriptions (this robot's own included) and any listeners matched
             full = full and self.radio.subscribers() >= len(self.team_ids) + o.listeners
-            if time.monotonic() - last_sent > 0.2:
+            if heard >= self.team_ids and full and not final:
+                self.radio.send(hello_frame(self.me, heard))
+                final = True
+            elif not final and time.monotonic() - last_sent > 0.2:
                 self.radio.send(hello_frame(self.me, heard))
                 last_sent = time.monotonic()
-            if heard >= self.team_ids and full:
-                self.radio.send(hello_frame(self.me, heard))
+            # and every subscriber matched (the listeners too) has matched this publisher
+            if final and self.radio.all_acked(0.05):
                 return
             if self.stop.is_set():
                 raise KeyboardInterrupt
             if time.monotonic() > deadline:
                 missing = sorted(o.team[j] for j in others if j not in self.radio.hellos)
+                acked = "; not every radio subscriber acknowledged this robot's hello" if final else ""
                 raise GridcovError(f"team: not every robot heard every other within {o.wait:g} s "
                                    f"(not heard: {', '.join(missing) or 'none'}; radio subscribers "
-                                   f"{self.radio.subscribers()} of {len(self.team_ids) + o.listeners})")
+                                   f"{self.radio.subscribers()} of {len(self.team_ids) + o.listeners}{acked})")
             self.executor.spin_once(timeout_sec=0.05)
 
     def _live_teammates(self):

@@ -65,7 +65,17 @@ class Radio:
         self.sent_messages = self.sent_bytes = self.received_messages = self.received_bytes = 0
 
     def subscribers(self) -> int:
+        """Radio subscriptions this robot's publisher has matched (its own included)."""
         return self._pub.get_subscription_count()
+
+    def all_acked(self, timeout: float) -> bool:
+        """Whether every subscriber this publisher matched acknowledged every frame it sent,
+        waiting at most ``timeout`` s. A subscriber acknowledges only a publisher it has
+        matched in turn, so this is discovery done in both directions (which runs in each
+        on its own; :meth:`subscribers` sees this publisher's side only)."""
+        from rclpy.duration import Duration
+
+        return self._pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
 
     def send(self, frame: bytes) -> None:
         self._pub.publish(self._Msg(data=frame))

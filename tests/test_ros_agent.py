@@ -90,8 +90,11 @@ def test_lockstep_agents_equal_the_in_process_run(ros_env, tmp_path):
     spin.start()
     time.sleep(0.5)
     logs = [tmp_path / f"{name}.log" for name in team]
+    # equal runs need every teammate in every barrier: on a loaded machine a robot's first
+    # phase (its kernels loaded) can be silent for longer than the 10 s after which a real
+    # radio's barrier steps without it (seen: every robot "stepping without" the others)
     procs = [agent(name, team, "--map", path, "--lockstep", "--start", f"{x!r},{y!r}", "--steps", steps,
-                   "--comm-range", comm_range, "--max-speed", speed, "--listeners", 1, log=log)
+                   "--comm-range", comm_range, "--max-speed", speed, "--listeners", 1, "--timeout", 150, log=log)
              for name, (x, y), log in zip(team, start.tolist(), logs)]
     t0 = time.monotonic()
     try:

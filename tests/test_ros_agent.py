@@ -63,6 +63,17 @@ def agent(name, team, *args, log):
         return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err, cwd=ROOT)
 
 
+def test_two_test_runs_at_once_take_different_ros_domains():
+    from ros_support import own_domain
+
+    child = ("import sys; sys.path.insert(0, sys.argv[1]); from ros_support import own_domain\n"
+             "with own_domain() as d: print(d)")
+    with own_domain() as mine:
+        theirs = subprocess.run([sys.executable, "-c", child, str(Path(__file__).parent)], capture_output=True,
+                                text=True, timeout=120, check=True).stdout
+    assert int(theirs) != mine
+
+
 def test_lockstep_agents_equal_the_in_process_run(ros_env, tmp_path):
     grid, path = small_map(tmp_path)
     start = np.array([[0.325, 0.225], [0.525, 0.275], [0.275, 0.675], [0.725, 0.475]])
@@ -79,8 +90,11 @@ def test_lockstep_agents_equal_the_in_process_run(ros_env, tmp_path):
     spin.start()
     time.sleep(0.5)
     logs = [tmp_path / f"{name}.log" for name in team]
+    # equal runs need every teammate in every barrier: on a loaded machine a robot's first
+    # phase (its kernels loaded) can be silent for longer than the 10 s after which a real
+    # radio's barrier steps without it (seen: every robot "stepping without" the others)
     procs = [agent(name, team, "--map", path, "--lockstep", "--start", f"{x!r},{y!r}", "--steps", steps,
-                   "--comm-range", comm_range, "--max-speed", speed, "--listeners", 1, log=log)
+                   "--comm-range", comm_range, "--max-speed", speed, "--listeners", 1, "--timeout", 150, log=log)
              for name, (x, y), log in zip(team, start.tolist(), logs)]
     t0 = time.monotonic()
     try:

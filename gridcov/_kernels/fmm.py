@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import config
 from .._parallel import map_tasks
+from .anyangle_grid import prefetch
 from .common import segment_is_free
 
 OBSTACLE = np.uint8(0)
@@ -43,6 +44,7 @@ FROZEN_AGAIN = np.uint8(6)   # frozen during a join
 UNLABELLED = np.int32(np.iinfo(np.int32).min)  # ~UNLABELLED is larger than any site
 REOPEN_SLACK = 1.0   # cells: a join reopens a cell for its own site only past this
 _MARGIN = 8
+AHEAD = 8   # queue entries between a prefetch of a cell's neighbourhood and its use
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -140,7 +142,7 @@ def _first_waypoint_at(v, lab, T, labels, pw, h, waypoint, site_rc, slack):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
-          buckets, blen, cursor, want_waypoints, site_rc, visible_slack, seeds, seed_keys, rejoin, limit):
+          buckets, blen, cursor, site_rc, visible_slack, seeds, seed_keys, rejoin, limit):
     """Freeze cells in bucket order until the queue is empty (returns 0) or a bucket may
     be full (returns 1; enlarge ``buckets`` and call again with the same cursor).
 
@@ -152,12 +154,21 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
 
     ``seeds``, sorted by ``seed_keys`` (their travel times), enter the queue when their
     bucket comes up; cells placed in ``buckets`` beforehand are there from the start.
-    ``rejoin``: the join of a split march (see ``march_split``). Cells in state REVISIT
-    were frozen before and are frozen again, updating their neighbours once more; a
-    cell frozen before (FROZEN or REVISIT) is opened again by a lower value of another
-    site, or of its own site by more than ``REOPEN_SLACK`` cells (smaller differences
-    are the untidy queue's own, and opening for them would redo the whole map); cells
-    frozen in the join are FROZEN_AGAIN and stay frozen.
+    ``rejoin`` (None, or True in the join of a split march; see ``march_split``): cells
+    in state REVISIT were frozen before and are frozen again, updating their neighbours
+    once more; a cell frozen before (FROZEN or REVISIT) is opened again by a lower value
+    of another site, or of its own site by more than ``REOPEN_SLACK`` cells (smaller
+    differences are the untidy queue's own, and opening for them would redo the whole
+    map); cells frozen in the join are FROZEN_AGAIN and stay frozen.
+
+    ``waypoint`` is None, or receives first waypoints (see ``_first_waypoint_at``).
+    None is a type to numba: without waypoints or outside a join, their code is not
+    compiled into the loop (1.1x faster, measured).
+
+    The queue's order decides where each cell is read, and the map is larger than the
+    caches: the rows around the cell ``AHEAD`` entries later are prefetched (1.2-1.3x
+    on office 1024^2 and the warehouse, measured; a prefetch never faults, so rows
+    off the array's ends are harmless).
 
     ``cursor`` = [current bucket, position in it, empty buckets in a row, next seed].
 
@@ -176,7 +187,10 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     one = np.uint64(1)
     two = np.uint64(2)
     umask = np.uint64(mask)
-    frozen_state = FROZEN_AGAIN if rejoin else FROZEN
+    frozen_state = FROZEN if rejoin is None else FROZEN_AGAIN
+    T_at = T.ctypes.data
+    labels_at = labels.ctypes.data
+    state_at = state.ctypes.data
     n_seeds = seeds.shape[0]
     cur = cursor[0]
     i = cursor[1]
@@ -219,17 +233,25 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                 cursor[3] = nxt
                 return 1
             v = np.uint64(buckets[b, np.uint64(i)])
+            if i + AHEAD < blen[b]:
+                # the cells a later entry reads: its neighbours' and their neighbours' rows
+                ahead = np.int64(buckets[b, np.uint64(i + AHEAD)])
+                for r in (ahead - 2 * pw, ahead - pw, ahead, ahead + pw, ahead + 2 * pw):
+                    prefetch(T_at + 8 * r)
+                    prefetch(labels_at + 4 * r)
+                for r in (ahead - pw, ahead, ahead + pw):
+                    prefetch(state_at + r)
             i += 1
             sv = state[v]
             if sv == TRIAL or sv == SEED:
                 lab = ~labels[v]
                 labels[v] = lab
-            elif sv == REVISIT:
+            elif rejoin is not None and sv == REVISIT:
                 lab = labels[v]
             else:
                 continue
             state[v] = frozen_state
-            if want_waypoints and sv == TRIAL:
+            if waypoint is not None and sv == TRIAL:
                 _first_waypoint_at(np.int64(v), lab, T, labels, pw, resolution, waypoint, site_rc,
                                    visible_slack)
             for q in range(4):
@@ -242,7 +264,10 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                 else:
                     u = v - one
                 su = state[u]
-                was_frozen = rejoin and (su == FROZEN or su == REVISIT)
+                if rejoin is not None:
+                    was_frozen = su == FROZEN or su == REVISIT
+                else:
+                    was_frozen = False
                 if su != FAR and su != TRIAL and not was_frozen:
                     continue
                 # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
@@ -360,8 +385,9 @@ def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoint
         seeds = np.zeros(0, dtype=np.int64)
     keys = T[seeds]
     cursor = np.zeros(4, dtype=np.int64)
-    while march(state, T, labels, first, pw, resolution, order, width, buckets, blen, cursor, want_waypoints,
-                site_rc, float(config.FMM_VISIBLE_SLACK), seeds, keys, rejoin, float(limit)):
+    while march(state, T, labels, first if want_waypoints else None, pw, resolution, order, width, buckets, blen,
+                cursor, site_rc, float(config.FMM_VISIBLE_SLACK), seeds, keys, True if rejoin else None,
+                float(limit)):
         bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - _MARGIN) + _MARGIN), dtype=buckets.dtype)
         bigger[:, : buckets.shape[1]] = buckets
         buckets = bigger

@@ -399,8 +399,9 @@ def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool,
     site_rc = grid.world_to_grid(pts)
     seeded = fmm.seed_sites(state, T, labels, first, pw, site_rc, float(config.FMM_SEED_RADIUS), grid.resolution,
                             want_waypoints)
+    above = grid.memo("free_cells_above", lambda: np.cumsum(np.count_nonzero(grid.free, axis=1)))
     fmm.march_seeded(grid.free, state, T, labels, first, grid.resolution, order, seeded, site_rc, want_waypoints,
-                     ranges.fmm_cutoff(site_radius, grid.resolution))
+                     ranges.fmm_cutoff(site_radius, grid.resolution), above)
     if site_radius is not None:
         ranges.clip(labels, T, site_radius)
     return labels, T, (first if want_waypoints else None)

@@ -41,7 +41,10 @@ FROZEN = np.uint8(3)
 SEED = np.uint8(4)   # exact seed value, waiting in the queue; never recomputed
 REVISIT = np.uint8(5)        # frozen before a join, waiting to update its neighbours again
 FROZEN_AGAIN = np.uint8(6)   # frozen during a join
-UNLABELLED = np.int32(np.iinfo(np.int32).min)  # ~UNLABELLED is larger than any site
+# the label of a cell no site has reached, kept to the end (the label of unreached cells):
+# ~UNLABELLED = 0 is never above a site, so it wins no tie, nor could it (such a cell's
+# time is inf)
+UNLABELLED = np.int32(-1)
 REOPEN_SLACK = 1.0   # cells: a join reopens a cell for its own site only past this
 _MARGIN = 8
 AHEAD = 8   # queue entries between a prefetch of a cell's neighbourhood and its use
@@ -338,26 +341,28 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
 @nb.njit(cache=True, nogil=True)
 def init_rows(free, state, T, labels, row_start, row_stop):
     """Padded rows [row_start, row_stop) of the state (OBSTACLE or FAR), travel times
-    (inf) and labels (UNLABELLED) from an (H, W) mask; rows 0 and H + 1 are the border."""
+    (inf) and labels (UNLABELLED) from an (H, W) mask; rows 0 and H + 1 are the border.
+    Every reached cell ends frozen with its site's label, so no pass after the march
+    labels the rest."""
     h, w = free.shape
     pw = w + 2
+    one = np.uint64(1)
     for pr in range(row_start, row_stop):
         base = np.uint64(pr * pw)
-        for pc in range(pw):
+        for pc in range(pw):   # unsigned indices and no branch: the loops vectorise
             i = base + np.uint64(pc)
-            inside = pr >= 1 and pr <= h and pc >= 1 and pc <= w
-            state[i] = FAR if inside and free[pr - 1, pc - 1] else OBSTACLE
             T[i] = np.inf
             labels[i] = UNLABELLED
-
-
-@nb.njit(cache=True, nogil=True)
-def unlabel_unreached(labels, start, stop):
-    """-1 for every cell no site reached (every reached cell ends frozen, labelled >= 0)."""
-    for i in range(start, stop):
-        ui = np.uint64(i)
-        if labels[ui] < 0:
-            labels[ui] = -1
+        if pr == 0 or pr == h + 1:
+            for pc in range(pw):
+                state[base + np.uint64(pc)] = OBSTACLE
+            continue
+        state[base] = OBSTACLE
+        state[base + np.uint64(pw - 1)] = OBSTACLE
+        row = free[pr - 1]
+        for c in range(w):
+            uc = np.uint64(c)
+            state[base + uc + one] = FAR if row[uc] else OBSTACLE
 
 
 def _n_buckets() -> int:
@@ -394,27 +399,29 @@ def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoint
 
 
 def march_seeded(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
-                 limit=np.inf):
-    """March from the ``seeded`` cells (see ``_seed``) over the whole map, then give the
-    cells no site reaches the label -1.
+                 limit=np.inf, above=None):
+    """March from the ``seeded`` cells (see ``_seed``) over the whole map; the cells no
+    site reaches keep the label -1 (UNLABELLED).
 
     A map with at least ``config.FMM_SPLIT_MIN_CELLS`` free cells (and 64 rows) is
     marched as two halves and their join (``march_split``), on two threads when there
     are two, one after the other otherwise: the result depends on the map, never on
-    the cores."""
+    the cores. ``above``: the free cells in each row and all rows above it, if the
+    caller keeps them with the map."""
     h, w = free.shape
     pw = w + 2
-    n = len(T)
-    if h >= 64 and int(np.count_nonzero(free)) >= config.FMM_SPLIT_MIN_CELLS:
-        march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints, limit)
+    if above is None:
+        above = np.cumsum(np.count_nonzero(free, axis=1))
+    if h >= 64 and int(above[-1]) >= config.FMM_SPLIT_MIN_CELLS:
+        march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints, limit,
+                    above)
     else:
         _march(state, T, labels, first, pw, resolution, order, seeded, want_waypoints, site_rc,
                capacity=max(4096, 4 * (h + w)), limit=limit)
-    map_tasks(lambda span: unlabel_unreached(labels, *span), [(0, n // 2), (n // 2, n)], n)
 
 
 def march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
-                limit=np.inf):
+                limit=np.inf, above=None):
     """Fast marching as two halves and their join.
 
     One map row (``cut_row``, chosen from the map and the sites alone) becomes a wall
@@ -426,7 +433,7 @@ def march_split(free, state, T, labels, first, resolution, order, seeded, site_r
     anyway)."""
     h, w = free.shape
     pw = w + 2
-    cut = cut_row(free, site_rc)
+    cut = cut_row(free, site_rc, above)
     wall = slice((cut + 1) * pw, (cut + 2) * pw)
     row_state = state[wall].copy()
     state[wall] = OBSTACLE
@@ -443,13 +450,15 @@ def march_split(free, state, T, labels, first, resolution, order, seeded, site_r
            seeds=beside[order_by_time], rejoin=True, capacity=max(4096, 4 * (h + w)), limit=limit)
 
 
-def cut_row(free: np.ndarray, site_rc: np.ndarray) -> int:
+def cut_row(free: np.ndarray, site_rc: np.ndarray, above: np.ndarray | None = None) -> int:
     """The map row ``march_split`` walls off: where half the free cells lie above,
     moved within 1/32 of the rows to the row with the fewest free cells and no site
     within the seeding radius and a cell of it (a thin row is crossed by fewer fronts);
-    from the map and the sites alone, so the result is the same on any machine."""
+    from the map and the sites alone, so the result is the same on any machine.
+    ``above``: the free cells in each row and the rows above it, if already known."""
     h = free.shape[0]
-    above = np.cumsum(np.count_nonzero(free, axis=1))
+    if above is None:
+        above = np.cumsum(np.count_nonzero(free, axis=1))
     target = int(np.clip(np.searchsorted(above, above[-1] / 2), 1, h - 2))
     reach = max(1, h // 32)
     rows = np.arange(max(1, target - reach), min(h - 2, target + reach) + 1)

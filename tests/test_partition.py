@@ -553,3 +553,19 @@ def test_fmm_split_reaches_across_the_wall_row(fmm_split):
     ours = np.abs(split.distance[cells[:, 0], cells[:, 1]] - exact) / exact
     theirs = np.abs(whole.distance[cells[:, 0], cells[:, 1]] - exact) / exact
     assert ours.max() <= 1.02 * theirs.max() + 1e-3 and np.median(ours) <= 1.02 * np.median(theirs) + 1e-4
+
+
+@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("split", [False, True])
+def test_fmm_first_reach_shortcut_gives_the_general_update(order, split, monkeypatch):
+    """A cell first reached from one frozen neighbour is updated by a shortcut (one axis,
+    no other neighbour read); a cutoff, even one far beyond the map, turns the shortcut
+    off, so the general update's bits must be the shortcut's on every cell."""
+    monkeypatch.setattr(gridcov.config, "FMM_SPLIT_MIN_CELLS", 0 if split else 1 << 62)
+    grid = synthetic.office(12.0, 12.0, 0.05)
+    sites = gridcov.start_positions(grid, 12, "random", seed=4)
+    fast = geodesic_voronoi(grid, sites, method="fmm", order=order, first_waypoints=True)
+    general = geodesic_voronoi(grid, sites, method="fmm", order=order, first_waypoints=True, radius=1e6)
+    np.testing.assert_array_equal(fast.flat_labels, general.flat_labels)
+    np.testing.assert_array_equal(fast.flat_distance, general.flat_distance)
+    np.testing.assert_array_equal(fast.flat_first_waypoint, general.flat_first_waypoint)

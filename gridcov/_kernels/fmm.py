@@ -191,6 +191,10 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     two = np.uint64(2)
     umask = np.uint64(mask)
     frozen_state = FROZEN if rejoin is None else FROZEN_AGAIN
+    # a cell not reached yet is reached first from one neighbour, except in a join (cells
+    # beside the opened row froze while it was a wall) or under a cutoff (a neighbour
+    # may have found u beyond it)
+    first_reach = rejoin is None and limit == np.inf
     T_at = T.ctypes.data
     labels_at = labels.ctypes.data
     state_at = state.ctypes.data
@@ -254,6 +258,7 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
             else:
                 continue
             state[v] = frozen_state
+            tv = T[v]
             if waypoint is not None and sv == TRIAL:
                 _first_waypoint_at(np.int64(v), lab, T, labels, pw, resolution, waypoint, site_rc,
                                    visible_slack)
@@ -272,6 +277,32 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                 else:
                     was_frozen = False
                 if su != FAR and su != TRIAL and not was_frozen:
+                    continue
+                if su == FAR and first_reach:
+                    # v is the only cell frozen for this site beside u (any other would
+                    # have reached u already): the general update below reduces to one
+                    # axis, upwind value T[v], second order from the cell beyond v; the
+                    # same arithmetic, without reading the other neighbours
+                    upwind = tv
+                    step = h
+                    if order == 2:
+                        beyond = v + v - u   # (v + v) - u: never below zero
+                        if labels[beyond] == lab and T[beyond] <= tv:
+                            upwind = (4.0 * tv - T[beyond]) * (1.0 / 3.0)
+                            step = h * (2.0 / 3.0)
+                    t = upwind + step
+                    T[u] = t
+                    labels[u] = ~lab
+                    state[u] = TRIAL
+                    bucket = int(t * inv_width)
+                    if bucket < cur:
+                        bucket = cur
+                    slot = np.uint64(bucket) & umask
+                    n = blen[slot]
+                    buckets[slot, np.uint64(n)] = u
+                    blen[slot] = n + 1
+                    if n + 1 > fullest:
+                        fullest = n + 1
                     continue
                 # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
                 te = T[u + one] if labels[u + one] == lab else np.inf

@@ -374,26 +374,19 @@ def init_rows(free, state, T, labels, row_start, row_stop):
     """Padded rows [row_start, row_stop) of the state (OBSTACLE or FAR), travel times
     (inf) and labels (UNLABELLED) from an (H, W) mask; rows 0 and H + 1 are the border.
     Every reached cell ends frozen with its site's label, so no pass after the march
-    labels the rest."""
+    labels the rest. Slices, not loops over cells: they compile to fills and copies."""
     h, w = free.shape
     pw = w + 2
-    one = np.uint64(1)
+    T[row_start * pw: row_stop * pw] = np.inf
+    labels[row_start * pw: row_stop * pw] = UNLABELLED
     for pr in range(row_start, row_stop):
-        base = np.uint64(pr * pw)
-        for pc in range(pw):   # unsigned indices and no branch: the loops vectorise
-            i = base + np.uint64(pc)
-            T[i] = np.inf
-            labels[i] = UNLABELLED
+        base = pr * pw
         if pr == 0 or pr == h + 1:
-            for pc in range(pw):
-                state[base + np.uint64(pc)] = OBSTACLE
+            state[base: base + pw] = OBSTACLE
             continue
         state[base] = OBSTACLE
-        state[base + np.uint64(pw - 1)] = OBSTACLE
-        row = free[pr - 1]
-        for c in range(w):
-            uc = np.uint64(c)
-            state[base + uc + one] = FAR if row[uc] else OBSTACLE
+        state[base + pw - 1] = OBSTACLE
+        state[base + 1: base + 1 + w] = free[pr - 1]   # True is 1 = FAR, False 0 = OBSTACLE
 
 
 def _n_buckets() -> int:

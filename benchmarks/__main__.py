@@ -12,7 +12,9 @@ every map size, and on a converging tail), deploy (against whole Lloyd runs), in
 per cell), sweep (Dask's cost per task and the speed-up of a local cluster), render (frames
 per second against map size; the warehouse's drawing time against its steps), scaling
 (fitted exponents from the partition rows), anyangle (the exact any-angle engine against
-scipy and the other engines, benchmarks/anyangle.py).
+scipy and the other engines, benchmarks/anyangle.py), fastmarching (the partitions section's
+fast-marching rows against scikit-fmm on the office 1024^2 and the warehouse alone, in a
+minute; benchmarks/fastmarching.py).
 
 Every figure is the minimum of interleaved repeats, and every row records the threads
 gridcov used, the machine's cores and the cores other processes held while it was taken.
@@ -29,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import anyangle, bench_render, load, readme, suite
+from . import anyangle, bench_render, fastmarching, load, readme, suite
 
 SECTIONS = ("partitions", "lloyd", "steps", "deploy", "incremental", "cores", "compile", "memory", "sweep",
-            "render", "anyangle")
+            "render", "anyangle", "fastmarching")
 
 
 def main():
@@ -73,7 +75,8 @@ def main():
     }
     for name in chosen:
         t0 = time.perf_counter()
-        sections = {"render": bench_render.section_render, "anyangle": anyangle.section_anyangle}
+        sections = {"render": bench_render.section_render, "anyangle": anyangle.section_anyangle,
+                    "fastmarching": fastmarching.section_fastmarching}
         section = sections[name] if name in sections else getattr(suite, f"section_{name}")
         rows = section(args.quick, args.repeats)
         results["sections"][name] = rows

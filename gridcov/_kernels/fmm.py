@@ -282,7 +282,8 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                     # v is the only cell frozen for this site beside u (any other would
                     # have reached u already): the general update below reduces to one
                     # axis, upwind value T[v], second order from the cell beyond v; the
-                    # same arithmetic, without reading the other neighbours
+                    # same arithmetic, without reading the other neighbours; u's old
+                    # time is inf, so the new one is taken
                     upwind = tv
                     step = h
                     if order == 2:
@@ -291,61 +292,50 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                             upwind = (4.0 * tv - T[beyond]) * (1.0 / 3.0)
                             step = h * (2.0 / 3.0)
                     t = upwind + step
-                    T[u] = t
-                    labels[u] = ~lab
-                    state[u] = TRIAL
-                    bucket = int(t * inv_width)
-                    if bucket < cur:
-                        bucket = cur
-                    slot = np.uint64(bucket) & umask
-                    n = blen[slot]
-                    buckets[slot, np.uint64(n)] = u
-                    blen[slot] = n + 1
-                    if n + 1 > fullest:
-                        fullest = n + 1
-                    continue
-                # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
-                te = T[u + one] if labels[u + one] == lab else np.inf
-                tw = T[u - one] if labels[u - one] == lab else np.inf
-                tn = T[u - upw] if labels[u - upw] == lab else np.inf
-                ts = T[u + upw] if labels[u + upw] == lab else np.inf
-                # b0, b1: the upwind value on each axis; f0, f1: the cell beyond it
-                if te <= tw:
-                    b0 = te
-                    f0 = u + two
+                    t_old = np.inf
                 else:
-                    b0 = tw
-                    f0 = u - two
-                if tn <= ts:
-                    b1 = tn
-                    f1 = u - upw - upw
-                else:
-                    b1 = ts
-                    f1 = u + upw + upw
-                has0 = b0 < np.inf
-                has1 = b1 < np.inf
-                a0 = 1.0
-                a1 = 1.0
-                if order == 2:
-                    if has0 and labels[f0] == lab and T[f0] <= b0:
-                        a0 = 2.25
-                        b0 = (4.0 * b0 - T[f0]) * (1.0 / 3.0)
-                    if has1 and labels[f1] == lab and T[f1] <= b1:
-                        a1 = 2.25
-                        b1 = (4.0 * b1 - T[f1]) * (1.0 / 3.0)
-                t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
-                if t > limit:          # cutoff
-                    continue
-                t_old = T[u]
-                if was_frozen:
-                    owner = labels[u]
-                    if owner == lab:
-                        if not t < t_old - slack:
-                            continue
-                    elif not (t < t_old or (t == t_old and lab < owner)):
+                    # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
+                    te = T[u + one] if labels[u + one] == lab else np.inf
+                    tw = T[u - one] if labels[u - one] == lab else np.inf
+                    tn = T[u - upw] if labels[u - upw] == lab else np.inf
+                    ts = T[u + upw] if labels[u + upw] == lab else np.inf
+                    # b0, b1: the upwind value on each axis; f0, f1: the cell beyond it
+                    if te <= tw:
+                        b0 = te
+                        f0 = u + two
+                    else:
+                        b0 = tw
+                        f0 = u - two
+                    if tn <= ts:
+                        b1 = tn
+                        f1 = u - upw - upw
+                    else:
+                        b1 = ts
+                        f1 = u + upw + upw
+                    has0 = b0 < np.inf
+                    has1 = b1 < np.inf
+                    a0 = 1.0
+                    a1 = 1.0
+                    if order == 2:
+                        if has0 and labels[f0] == lab and T[f0] <= b0:
+                            a0 = 2.25
+                            b0 = (4.0 * b0 - T[f0]) * (1.0 / 3.0)
+                        if has1 and labels[f1] == lab and T[f1] <= b1:
+                            a1 = 2.25
+                            b1 = (4.0 * b1 - T[f1]) * (1.0 / 3.0)
+                    t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
+                    if t > limit:          # cutoff
                         continue
-                elif not (t < t_old or (t == t_old and lab < ~labels[u])):
-                    continue
+                    t_old = T[u]
+                    if was_frozen:
+                        owner = labels[u]
+                        if owner == lab:
+                            if not t < t_old - slack:
+                                continue
+                        elif not (t < t_old or (t == t_old and lab < owner)):
+                            continue
+                    elif not (t < t_old or (t == t_old and lab < ~labels[u])):
+                        continue
                 T[u] = t
                 labels[u] = ~lab
                 state[u] = TRIAL

@@ -36,7 +36,7 @@ FMM_VISIBLE_SLACK = 0.03
 FMM_BUCKET_WIDTH = 0.5
 
 #: Fast marching on maps with at least this many free cells runs as two halves and their
-#: join (see gridcov._kernels.fmm.march_split): on two cores when there are two, one
+#: join (see gridcov._kernels.fmm_split.march_split): on two cores when there are two, one
 #: after the other otherwise, so the result depends on the map and never on the cores.
 #: Its travel times differ from one march over the whole map only as much as the
 #: untidy queue's order makes them differ anyway (well inside the marcher's accuracy).

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import anyangle, config, halves, ranges
-from ._kernels import common, dijkstra, fmm, keyed, reduce
+from ._kernels import common, dijkstra, fmm, fmm_split, keyed, reduce
 from ._memory import check_partition_memory
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 from ._validate import choice, flag, int_choice, radii, readonly
@@ -400,8 +400,8 @@ def _run_fmm(grid: GridMap, pts: np.ndarray, order: int, want_waypoints: bool,
     seeded = fmm.seed_sites(state, T, labels, first, pw, site_rc, float(config.FMM_SEED_RADIUS), grid.resolution,
                             want_waypoints)
     above = grid.memo("free_cells_above", lambda: np.cumsum(np.count_nonzero(grid.free, axis=1)))
-    fmm.march_seeded(grid.free, state, T, labels, first, grid.resolution, order, seeded, site_rc, want_waypoints,
-                     ranges.fmm_cutoff(site_radius, grid.resolution), above)
+    fmm_split.march_seeded(grid.free, state, T, labels, first, grid.resolution, order, seeded, site_rc,
+                           want_waypoints, ranges.fmm_cutoff(site_radius, grid.resolution), above)
     if site_radius is not None:
         ranges.clip(labels, T, site_radius)
     return labels, T, (first if want_waypoints else None)

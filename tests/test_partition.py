@@ -511,7 +511,7 @@ def test_fmm_split_same_on_one_core_and_two(seed, n, order):
 def test_fmm_split_as_accurate_as_one_march(fmm_split):
     """On an empty map, against exact Euclidean distances: the split march's error is
     that of one march over the whole map, and the two differ on few cells, by little."""
-    from gridcov._kernels.fmm import cut_row
+    from gridcov._kernels.fmm_split import cut_row
 
     grid = GridMap(np.ones((240, 200), bool), resolution=0.1)
     rng = np.random.default_rng(5)

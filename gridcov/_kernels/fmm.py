@@ -30,7 +30,6 @@ import numba as nb
 import numpy as np
 
 from .. import config
-from .._parallel import map_tasks
 from .anyangle_grid import prefetch
 from .common import segment_is_free
 
@@ -157,9 +156,9 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
 
     ``seeds``, sorted by ``seed_keys`` (their travel times), enter the queue when their
     bucket comes up; cells placed in ``buckets`` beforehand are there from the start.
-    ``rejoin`` (None, or True in the join of a split march; see ``march_split``): cells
-    in state REVISIT were frozen before and are frozen again, updating their neighbours
-    once more; a cell frozen before (FROZEN or REVISIT) is opened again by a lower value
+    ``rejoin`` (None, or True in the join of a split march; see
+    gridcov._kernels.fmm_split): cells in state REVISIT were frozen before and are frozen
+    again, updating their neighbours once more; a cell frozen before (FROZEN or REVISIT) is opened again by a lower value
     of another site, or of its own site by more than ``REOPEN_SLACK`` cells (smaller
     differences are the untidy queue's own, and opening for them would redo the whole
     map); cells frozen in the join are FROZEN_AGAIN and stay frozen.
@@ -385,7 +384,7 @@ def _n_buckets() -> int:
     return 1 << int(math.ceil(math.log2((radius + 1.0) / float(config.FMM_BUCKET_WIDTH) + 3)))
 
 
-def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoints, site_rc,
+def march_all(state, T, labels, first, pw, resolution, order, placed, want_waypoints, site_rc,
            seeds=None, rejoin=False, capacity=4096, limit=np.inf):
     """``march`` to the end: ``placed`` cells in their buckets from the start (in order),
     ``seeds`` (sorted by travel time) entering as their buckets come up; ``limit``: the
@@ -410,78 +409,6 @@ def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoint
         bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - _MARGIN) + _MARGIN), dtype=buckets.dtype)
         bigger[:, : buckets.shape[1]] = buckets
         buckets = bigger
-
-
-def march_seeded(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
-                 limit=np.inf, above=None):
-    """March from the ``seeded`` cells (see ``_seed``) over the whole map; the cells no
-    site reaches keep the label -1 (UNLABELLED).
-
-    A map with at least ``config.FMM_SPLIT_MIN_CELLS`` free cells (and 64 rows) is
-    marched as two halves and their join (``march_split``), on two threads when there
-    are two, one after the other otherwise: the result depends on the map, never on
-    the cores. ``above``: the free cells in each row and all rows above it, if the
-    caller keeps them with the map."""
-    h, w = free.shape
-    pw = w + 2
-    if above is None:
-        above = np.cumsum(np.count_nonzero(free, axis=1))
-    if h >= 64 and int(above[-1]) >= config.FMM_SPLIT_MIN_CELLS:
-        march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints, limit,
-                    above)
-    else:
-        _march(state, T, labels, first, pw, resolution, order, seeded, want_waypoints, site_rc,
-               capacity=max(4096, 4 * (h + w)), limit=limit)
-
-
-def march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
-                limit=np.inf, above=None):
-    """Fast marching as two halves and their join.
-
-    One map row (``cut_row``, chosen from the map and the sites alone) becomes a wall
-    for a while; the halves above and below it march at once from their own seeds.
-    Then the row is opened: its seeds and the frozen cells beside it (REVISIT) start a
-    march of the join, which freezes the row and opens again any cell another site now
-    reaches sooner, and so on outward, as the marcher had done on the whole map (it
-    differs from that only by the order within buckets, as the untidy queue does
-    anyway)."""
-    h, w = free.shape
-    pw = w + 2
-    cut = cut_row(free, site_rc, above)
-    wall = slice((cut + 1) * pw, (cut + 2) * pw)
-    row_state = state[wall].copy()
-    state[wall] = OBSTACLE
-    seed_rows = seeded // pw
-    halves = [seeded[seed_rows < cut + 1], seeded[seed_rows > cut + 1]]
-    map_tasks(lambda placed: _march(state, T, labels, first, pw, resolution, order, placed, want_waypoints,
-                                    site_rc, capacity=max(4096, 2 * (h + w)), limit=limit), halves)
-    state[wall] = row_state
-    beside = np.arange(cut * pw, (cut + 3) * pw)
-    beside = beside[(state[beside] == FROZEN) | (state[beside] == SEED)]
-    state[beside[state[beside] == FROZEN]] = REVISIT
-    order_by_time = np.argsort(T[beside], kind="stable")
-    _march(state, T, labels, first, pw, resolution, order, np.zeros(0, dtype=np.int64), want_waypoints, site_rc,
-           seeds=beside[order_by_time], rejoin=True, capacity=max(4096, 4 * (h + w)), limit=limit)
-
-
-def cut_row(free: np.ndarray, site_rc: np.ndarray, above: np.ndarray | None = None) -> int:
-    """The map row ``march_split`` walls off: where half the free cells lie above,
-    moved within 1/32 of the rows to the row with the fewest free cells and no site
-    within the seeding radius and a cell of it (a thin row is crossed by fewer fronts);
-    from the map and the sites alone, so the result is the same on any machine.
-    ``above``: the free cells in each row and the rows above it, if already known."""
-    h = free.shape[0]
-    if above is None:
-        above = np.cumsum(np.count_nonzero(free, axis=1))
-    target = int(np.clip(np.searchsorted(above, above[-1] / 2), 1, h - 2))
-    reach = max(1, h // 32)
-    rows = np.arange(max(1, target - reach), min(h - 2, target + reach) + 1)
-    in_row = np.diff(above, prepend=0)[rows]
-    near = float(config.FMM_SEED_RADIUS) + 1.0
-    near_site = (np.abs(rows[:, None] - site_rc[None, :, 0]) <= near).any(axis=1) if len(site_rc) else \
-        np.zeros(len(rows), dtype=bool)
-    best = np.lexsort((np.abs(rows - target), near_site, in_row))[0]
-    return int(rows[best])
 
 
 # the name the fast-marching setup in gridcov.partition uses

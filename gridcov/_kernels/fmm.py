@@ -157,11 +157,12 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     ``seeds``, sorted by ``seed_keys`` (their travel times), enter the queue when their
     bucket comes up; cells placed in ``buckets`` beforehand are there from the start.
     ``rejoin`` (None, or True in the join of a split march; see
-    gridcov._kernels.fmm_split): cells in state REVISIT were frozen before and are frozen
-    again, updating their neighbours once more; a cell frozen before (FROZEN or REVISIT) is opened again by a lower value
-    of another site, or of its own site by more than ``REOPEN_SLACK`` cells (smaller
-    differences are the untidy queue's own, and opening for them would redo the whole
-    map); cells frozen in the join are FROZEN_AGAIN and stay frozen.
+    gridcov._kernels.fmm_split): cells in state REVISIT were frozen before and are
+    frozen again, updating their neighbours once more; a cell frozen before (FROZEN or
+    REVISIT) is opened again by a lower value of another site, or of its own site by
+    more than ``REOPEN_SLACK`` cells (smaller differences are the untidy queue's own,
+    and opening for them would redo the whole map); cells frozen in the join are
+    FROZEN_AGAIN and stay frozen.
 
     ``waypoint`` is None, or receives first waypoints (see ``_first_waypoint_at``).
     None is a type to numba: without waypoints or outside a join, their code is not

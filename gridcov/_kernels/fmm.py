@@ -30,7 +30,7 @@ import numba as nb
 import numpy as np
 
 from .. import config
-from .._parallel import map_tasks
+from .anyangle_grid import prefetch
 from .common import segment_is_free
 
 OBSTACLE = np.uint8(0)
@@ -40,9 +40,13 @@ FROZEN = np.uint8(3)
 SEED = np.uint8(4)   # exact seed value, waiting in the queue; never recomputed
 REVISIT = np.uint8(5)        # frozen before a join, waiting to update its neighbours again
 FROZEN_AGAIN = np.uint8(6)   # frozen during a join
-UNLABELLED = np.int32(np.iinfo(np.int32).min)  # ~UNLABELLED is larger than any site
+# the label of a cell no site has reached, kept to the end (the label of unreached cells):
+# ~UNLABELLED = 0 is never above a site, so it wins no tie, nor could it (such a cell's
+# time is inf)
+UNLABELLED = np.int32(-1)
 REOPEN_SLACK = 1.0   # cells: a join reopens a cell for its own site only past this
 _MARGIN = 8
+AHEAD = 8   # queue entries between a prefetch of a cell's neighbourhood and its use
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -140,7 +144,7 @@ def _first_waypoint_at(v, lab, T, labels, pw, h, waypoint, site_rc, slack):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
-          buckets, blen, cursor, want_waypoints, site_rc, visible_slack, seeds, seed_keys, rejoin, limit):
+          buckets, blen, cursor, site_rc, visible_slack, seeds, seed_keys, rejoin, limit):
     """Freeze cells in bucket order until the queue is empty (returns 0) or a bucket may
     be full (returns 1; enlarge ``buckets`` and call again with the same cursor).
 
@@ -152,12 +156,22 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
 
     ``seeds``, sorted by ``seed_keys`` (their travel times), enter the queue when their
     bucket comes up; cells placed in ``buckets`` beforehand are there from the start.
-    ``rejoin``: the join of a split march (see ``march_split``). Cells in state REVISIT
-    were frozen before and are frozen again, updating their neighbours once more; a
-    cell frozen before (FROZEN or REVISIT) is opened again by a lower value of another
-    site, or of its own site by more than ``REOPEN_SLACK`` cells (smaller differences
-    are the untidy queue's own, and opening for them would redo the whole map); cells
-    frozen in the join are FROZEN_AGAIN and stay frozen.
+    ``rejoin`` (None, or True in the join of a split march; see
+    gridcov._kernels.fmm_split): cells in state REVISIT were frozen before and are
+    frozen again, updating their neighbours once more; a cell frozen before (FROZEN or
+    REVISIT) is opened again by a lower value of another site, or of its own site by
+    more than ``REOPEN_SLACK`` cells (smaller differences are the untidy queue's own,
+    and opening for them would redo the whole map); cells frozen in the join are
+    FROZEN_AGAIN and stay frozen.
+
+    ``waypoint`` is None, or receives first waypoints (see ``_first_waypoint_at``).
+    None is a type to numba: without waypoints or outside a join, their code is not
+    compiled into the loop (1.1x faster, measured).
+
+    The queue's order decides where each cell is read, and the map is larger than the
+    caches: the rows around the cell ``AHEAD`` entries later are prefetched (1.2-1.3x
+    on office 1024^2 and the warehouse, measured; a prefetch never faults, so rows
+    off the array's ends are harmless).
 
     ``cursor`` = [current bucket, position in it, empty buckets in a row, next seed].
 
@@ -176,7 +190,14 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
     one = np.uint64(1)
     two = np.uint64(2)
     umask = np.uint64(mask)
-    frozen_state = FROZEN_AGAIN if rejoin else FROZEN
+    frozen_state = FROZEN if rejoin is None else FROZEN_AGAIN
+    # a cell not reached yet is reached first from one neighbour, except in a join (cells
+    # beside the opened row froze while it was a wall) or under a cutoff (a neighbour
+    # may have found u beyond it)
+    first_reach = rejoin is None and limit == np.inf
+    T_at = T.ctypes.data
+    labels_at = labels.ctypes.data
+    state_at = state.ctypes.data
     n_seeds = seeds.shape[0]
     cur = cursor[0]
     i = cursor[1]
@@ -219,17 +240,26 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                 cursor[3] = nxt
                 return 1
             v = np.uint64(buckets[b, np.uint64(i)])
+            if i + AHEAD < blen[b]:
+                # the cells a later entry reads: its neighbours' and their neighbours' rows
+                ahead = np.int64(buckets[b, np.uint64(i + AHEAD)])
+                for r in (ahead - 2 * pw, ahead - pw, ahead, ahead + pw, ahead + 2 * pw):
+                    prefetch(T_at + 8 * r)
+                    prefetch(labels_at + 4 * r)
+                for r in (ahead - pw, ahead, ahead + pw):
+                    prefetch(state_at + r)
             i += 1
             sv = state[v]
             if sv == TRIAL or sv == SEED:
                 lab = ~labels[v]
                 labels[v] = lab
-            elif sv == REVISIT:
+            elif rejoin is not None and sv == REVISIT:
                 lab = labels[v]
             else:
                 continue
             state[v] = frozen_state
-            if want_waypoints and sv == TRIAL:
+            tv = T[v]
+            if waypoint is not None and sv == TRIAL:
                 _first_waypoint_at(np.int64(v), lab, T, labels, pw, resolution, waypoint, site_rc,
                                    visible_slack)
             for q in range(4):
@@ -242,51 +272,70 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
                 else:
                     u = v - one
                 su = state[u]
-                was_frozen = rejoin and (su == FROZEN or su == REVISIT)
+                if rejoin is not None:
+                    was_frozen = su == FROZEN or su == REVISIT
+                else:
+                    was_frozen = False
                 if su != FAR and su != TRIAL and not was_frozen:
                     continue
-                # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
-                te = T[u + one] if labels[u + one] == lab else np.inf
-                tw = T[u - one] if labels[u - one] == lab else np.inf
-                tn = T[u - upw] if labels[u - upw] == lab else np.inf
-                ts = T[u + upw] if labels[u + upw] == lab else np.inf
-                # b0, b1: the upwind value on each axis; f0, f1: the cell beyond it
-                if te <= tw:
-                    b0 = te
-                    f0 = u + two
+                if su == FAR and first_reach:
+                    # v is the only cell frozen for this site beside u (any other would
+                    # have reached u already): the general update below reduces to one
+                    # axis, upwind value T[v], second order from the cell beyond v; the
+                    # same arithmetic, without reading the other neighbours; u's old
+                    # time is inf, so the new one is taken
+                    upwind = tv
+                    step = h
+                    if order == 2:
+                        beyond = v + v - u   # (v + v) - u: never below zero
+                        if labels[beyond] == lab and T[beyond] <= tv:
+                            upwind = (4.0 * tv - T[beyond]) * (1.0 / 3.0)
+                            step = h * (2.0 / 3.0)
+                    t = upwind + step
+                    t_old = np.inf
                 else:
-                    b0 = tw
-                    f0 = u - two
-                if tn <= ts:
-                    b1 = tn
-                    f1 = u - upw - upw
-                else:
-                    b1 = ts
-                    f1 = u + upw + upw
-                has0 = b0 < np.inf
-                has1 = b1 < np.inf
-                a0 = 1.0
-                a1 = 1.0
-                if order == 2:
-                    if has0 and labels[f0] == lab and T[f0] <= b0:
-                        a0 = 2.25
-                        b0 = (4.0 * b0 - T[f0]) * (1.0 / 3.0)
-                    if has1 and labels[f1] == lab and T[f1] <= b1:
-                        a1 = 2.25
-                        b1 = (4.0 * b1 - T[f1]) * (1.0 / 3.0)
-                t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
-                if t > limit:          # cutoff
-                    continue
-                t_old = T[u]
-                if was_frozen:
-                    owner = labels[u]
-                    if owner == lab:
-                        if not t < t_old - slack:
-                            continue
-                    elif not (t < t_old or (t == t_old and lab < owner)):
+                    # x axis: the smaller frozen E/W neighbour of this site; y axis: N/S
+                    te = T[u + one] if labels[u + one] == lab else np.inf
+                    tw = T[u - one] if labels[u - one] == lab else np.inf
+                    tn = T[u - upw] if labels[u - upw] == lab else np.inf
+                    ts = T[u + upw] if labels[u + upw] == lab else np.inf
+                    # b0, b1: the upwind value on each axis; f0, f1: the cell beyond it
+                    if te <= tw:
+                        b0 = te
+                        f0 = u + two
+                    else:
+                        b0 = tw
+                        f0 = u - two
+                    if tn <= ts:
+                        b1 = tn
+                        f1 = u - upw - upw
+                    else:
+                        b1 = ts
+                        f1 = u + upw + upw
+                    has0 = b0 < np.inf
+                    has1 = b1 < np.inf
+                    a0 = 1.0
+                    a1 = 1.0
+                    if order == 2:
+                        if has0 and labels[f0] == lab and T[f0] <= b0:
+                            a0 = 2.25
+                            b0 = (4.0 * b0 - T[f0]) * (1.0 / 3.0)
+                        if has1 and labels[f1] == lab and T[f1] <= b1:
+                            a1 = 2.25
+                            b1 = (4.0 * b1 - T[f1]) * (1.0 / 3.0)
+                    t, w0, w1 = _solve(b0, a0, has0, b1, a1, has1, h)
+                    if t > limit:          # cutoff
                         continue
-                elif not (t < t_old or (t == t_old and lab < ~labels[u])):
-                    continue
+                    t_old = T[u]
+                    if was_frozen:
+                        owner = labels[u]
+                        if owner == lab:
+                            if not t < t_old - slack:
+                                continue
+                        elif not (t < t_old or (t == t_old and lab < owner)):
+                            continue
+                    elif not (t < t_old or (t == t_old and lab < ~labels[u])):
+                        continue
                 T[u] = t
                 labels[u] = ~lab
                 state[u] = TRIAL
@@ -313,26 +362,21 @@ def march(state, T, labels, waypoint, pw, resolution, order, bucket_width,
 @nb.njit(cache=True, nogil=True)
 def init_rows(free, state, T, labels, row_start, row_stop):
     """Padded rows [row_start, row_stop) of the state (OBSTACLE or FAR), travel times
-    (inf) and labels (UNLABELLED) from an (H, W) mask; rows 0 and H + 1 are the border."""
+    (inf) and labels (UNLABELLED) from an (H, W) mask; rows 0 and H + 1 are the border.
+    Every reached cell ends frozen with its site's label, so no pass after the march
+    labels the rest. Slices, not loops over cells: they compile to fills and copies."""
     h, w = free.shape
     pw = w + 2
+    T[row_start * pw: row_stop * pw] = np.inf
+    labels[row_start * pw: row_stop * pw] = UNLABELLED
     for pr in range(row_start, row_stop):
-        base = np.uint64(pr * pw)
-        for pc in range(pw):
-            i = base + np.uint64(pc)
-            inside = pr >= 1 and pr <= h and pc >= 1 and pc <= w
-            state[i] = FAR if inside and free[pr - 1, pc - 1] else OBSTACLE
-            T[i] = np.inf
-            labels[i] = UNLABELLED
-
-
-@nb.njit(cache=True, nogil=True)
-def unlabel_unreached(labels, start, stop):
-    """-1 for every cell no site reached (every reached cell ends frozen, labelled >= 0)."""
-    for i in range(start, stop):
-        ui = np.uint64(i)
-        if labels[ui] < 0:
-            labels[ui] = -1
+        base = pr * pw
+        if pr == 0 or pr == h + 1:
+            state[base: base + pw] = OBSTACLE
+            continue
+        state[base] = OBSTACLE
+        state[base + pw - 1] = OBSTACLE
+        state[base + 1: base + 1 + w] = free[pr - 1]   # True is 1 = FAR, False 0 = OBSTACLE
 
 
 def _n_buckets() -> int:
@@ -341,7 +385,7 @@ def _n_buckets() -> int:
     return 1 << int(math.ceil(math.log2((radius + 1.0) / float(config.FMM_BUCKET_WIDTH) + 3)))
 
 
-def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoints, site_rc,
+def march_all(state, T, labels, first, pw, resolution, order, placed, want_waypoints, site_rc,
            seeds=None, rejoin=False, capacity=4096, limit=np.inf):
     """``march`` to the end: ``placed`` cells in their buckets from the start (in order),
     ``seeds`` (sorted by travel time) entering as their buckets come up; ``limit``: the
@@ -360,79 +404,12 @@ def _march(state, T, labels, first, pw, resolution, order, placed, want_waypoint
         seeds = np.zeros(0, dtype=np.int64)
     keys = T[seeds]
     cursor = np.zeros(4, dtype=np.int64)
-    while march(state, T, labels, first, pw, resolution, order, width, buckets, blen, cursor, want_waypoints,
-                site_rc, float(config.FMM_VISIBLE_SLACK), seeds, keys, rejoin, float(limit)):
+    while march(state, T, labels, first if want_waypoints else None, pw, resolution, order, width, buckets, blen,
+                cursor, site_rc, float(config.FMM_VISIBLE_SLACK), seeds, keys, True if rejoin else None,
+                float(limit)):
         bigger = np.empty((n_buckets, 2 * (buckets.shape[1] - _MARGIN) + _MARGIN), dtype=buckets.dtype)
         bigger[:, : buckets.shape[1]] = buckets
         buckets = bigger
-
-
-def march_seeded(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
-                 limit=np.inf):
-    """March from the ``seeded`` cells (see ``_seed``) over the whole map, then give the
-    cells no site reaches the label -1.
-
-    A map with at least ``config.FMM_SPLIT_MIN_CELLS`` free cells (and 64 rows) is
-    marched as two halves and their join (``march_split``), on two threads when there
-    are two, one after the other otherwise: the result depends on the map, never on
-    the cores."""
-    h, w = free.shape
-    pw = w + 2
-    n = len(T)
-    if h >= 64 and int(np.count_nonzero(free)) >= config.FMM_SPLIT_MIN_CELLS:
-        march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints, limit)
-    else:
-        _march(state, T, labels, first, pw, resolution, order, seeded, want_waypoints, site_rc,
-               capacity=max(4096, 4 * (h + w)), limit=limit)
-    map_tasks(lambda span: unlabel_unreached(labels, *span), [(0, n // 2), (n // 2, n)], n)
-
-
-def march_split(free, state, T, labels, first, resolution, order, seeded, site_rc, want_waypoints,
-                limit=np.inf):
-    """Fast marching as two halves and their join.
-
-    One map row (``cut_row``, chosen from the map and the sites alone) becomes a wall
-    for a while; the halves above and below it march at once from their own seeds.
-    Then the row is opened: its seeds and the frozen cells beside it (REVISIT) start a
-    march of the join, which freezes the row and opens again any cell another site now
-    reaches sooner, and so on outward, as the marcher had done on the whole map (it
-    differs from that only by the order within buckets, as the untidy queue does
-    anyway)."""
-    h, w = free.shape
-    pw = w + 2
-    cut = cut_row(free, site_rc)
-    wall = slice((cut + 1) * pw, (cut + 2) * pw)
-    row_state = state[wall].copy()
-    state[wall] = OBSTACLE
-    seed_rows = seeded // pw
-    halves = [seeded[seed_rows < cut + 1], seeded[seed_rows > cut + 1]]
-    map_tasks(lambda placed: _march(state, T, labels, first, pw, resolution, order, placed, want_waypoints,
-                                    site_rc, capacity=max(4096, 2 * (h + w)), limit=limit), halves)
-    state[wall] = row_state
-    beside = np.arange(cut * pw, (cut + 3) * pw)
-    beside = beside[(state[beside] == FROZEN) | (state[beside] == SEED)]
-    state[beside[state[beside] == FROZEN]] = REVISIT
-    order_by_time = np.argsort(T[beside], kind="stable")
-    _march(state, T, labels, first, pw, resolution, order, np.zeros(0, dtype=np.int64), want_waypoints, site_rc,
-           seeds=beside[order_by_time], rejoin=True, capacity=max(4096, 4 * (h + w)), limit=limit)
-
-
-def cut_row(free: np.ndarray, site_rc: np.ndarray) -> int:
-    """The map row ``march_split`` walls off: where half the free cells lie above,
-    moved within 1/32 of the rows to the row with the fewest free cells and no site
-    within the seeding radius and a cell of it (a thin row is crossed by fewer fronts);
-    from the map and the sites alone, so the result is the same on any machine."""
-    h = free.shape[0]
-    above = np.cumsum(np.count_nonzero(free, axis=1))
-    target = int(np.clip(np.searchsorted(above, above[-1] / 2), 1, h - 2))
-    reach = max(1, h // 32)
-    rows = np.arange(max(1, target - reach), min(h - 2, target + reach) + 1)
-    in_row = np.diff(above, prepend=0)[rows]
-    near = float(config.FMM_SEED_RADIUS) + 1.0
-    near_site = (np.abs(rows[:, None] - site_rc[None, :, 0]) <= near).any(axis=1) if len(site_rc) else \
-        np.zeros(len(rows), dtype=bool)
-    best = np.lexsort((np.abs(rows - target), near_site, in_row))[0]
-    return int(rows[best])
 
 
 # the name the fast-marching setup in gridcov.partition uses

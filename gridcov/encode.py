@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from ._atomic import atomic_path, refuse_existing, temporary_beside
+from ._signals import interrupts_held
+
 
 TRANSPARENT = 255          # GIF palette index that frames use for "unchanged since the last one"
 _BITS = 6                  # bits per channel of the RGB -> palette lookup table
@@ -319,12 +321,14 @@ class FramePipe:
         if not self.threaded:
             self._timed(item)
             return
-        self._queue.put(item)
+        with interrupts_held():
+            self._queue.put(item)
 
     def close(self) -> None:
         """Wait until every item is done; raise the worker's error, if any."""
         if self._thread is not None:
-            self._queue.put(self._STOP)
+            with interrupts_held():
+                self._queue.put(self._STOP)
             self._thread.join()
             self._thread = None
         self._raise()
@@ -333,12 +337,13 @@ class FramePipe:
         """Stop without doing the items still waiting."""
         if self._thread is not None:
             self.error = self.error or _Aborted()
-            while True:
-                try:
-                    self._queue.get_nowait()
-                except queue.Empty:
-                    break
-            self._queue.put(self._STOP)
+            with interrupts_held():
+                while True:
+                    try:
+                        self._queue.get_nowait()
+                    except queue.Empty:
+                        break
+                self._queue.put(self._STOP)
             self._thread.join()
             self._thread = None
         self.error = None

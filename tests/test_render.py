@@ -1,12 +1,16 @@
 """The renderer against pictures rebuilt from the labels another way: a cell-by-cell colour
 lookup, and the geometry of where a robot at (x, y) must land in the image."""
 
+import os
+import signal
+
 import numpy as np
 import pytest
 from PIL import Image
 
 import gridcov
 from gridcov import GridMap, encode, render
+from gridcov._signals import Terminated, sigterm_as_interrupt
 
 from conftest import cell_lookup
 
@@ -259,6 +263,27 @@ def test_frame_pipe_abort_drops_what_waits():
     gate.set()
     pipe.abort()
     assert len(done) < 5
+
+
+def test_sigterm_during_a_frame_hand_off_is_raised_after_the_hand_off(monkeypatch):
+    """An interrupt raised inside queue.Queue's critical section can leave its mutex held,
+    and the run's abort then waits on it forever (seen: `gridcov run` hung after SIGTERM).
+    The hand-off holds SIGTERM back until it is done: the frame goes in whole, then the
+    run is interrupted, and closing the pipe still works."""
+    done = []
+    pipe = render.FramePipe(done.append, depth=10)
+    real_put = pipe._queue.put
+
+    def put_with_sigterm(item, *args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)      # its handler runs before the next line
+        real_put(item, *args, **kwargs)
+
+    monkeypatch.setattr(pipe._queue, "put", put_with_sigterm)
+    with sigterm_as_interrupt(True), pytest.raises(Terminated):
+        pipe.put("frame")
+    monkeypatch.undo()
+    pipe.close()
+    assert done == ["frame"]
 
 
 # -- words and plots -----------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ import numpy as np
 from . import anyangle
 from ._kernels import common, motion
 from ._validate import choice, readonly, renamed_arguments
-from .choices import OBJECTIVES
+from .choices import DEFAULT_METHOD, OBJECTIVES
 from .density import as_density
 from .errors import InputError
 from .grid import GridMap
@@ -60,7 +60,7 @@ class Assignment:
 
 
 def geodesic_distance_matrix(grid: GridMap, sources: np.ndarray, targets: np.ndarray,
-                             method: str = "dijkstra") -> np.ndarray:
+                             method: str = DEFAULT_METHOD) -> np.ndarray:
     """(N, M) geodesic metres from each source to each target (inf between components):
     to the target's cell, or with ``method="anyangle"`` to the target itself, exactly."""
     if method == "anyangle":
@@ -75,7 +75,7 @@ def geodesic_distance_matrix(grid: GridMap, sources: np.ndarray, targets: np.nda
 
 @renamed_arguments(robots="start")
 def assign_goals(grid: GridMap, start, goals, *, objective: str = "total",
-                 method: str = "dijkstra") -> Assignment:
+                 method: str = DEFAULT_METHOD) -> Assignment:
     """Send each robot to one goal along free paths.
 
     ``objective="total"`` minimises the sum of geodesic travel distances
@@ -138,7 +138,7 @@ def _bottleneck_assignment(cost: np.ndarray, big: float):
     return linear_sum_assignment(capped)
 
 
-def shortest_path(grid: GridMap, start, goal, method: str = "dijkstra") -> np.ndarray:
+def shortest_path(grid: GridMap, start, goal, method: str = DEFAULT_METHOD) -> np.ndarray:
     """(k, 2) world polyline of the taut shortest free path from ``start`` to ``goal``: the
     grid path pulled taut, or with ``method="anyangle"`` the exact shortest path."""
     start = np.asarray(start, dtype=np.float64)
@@ -206,7 +206,7 @@ class Drive:
     """
 
     def __init__(self, grid: GridMap, goals: np.ndarray, paths, *, max_speed: float | None, dt: float = 1.0,
-                 density=None, method: str = "dijkstra", tol: float = 0.0, positions=None):
+                 density=None, method: str = DEFAULT_METHOD, tol: float = 0.0, positions=None):
         self.grid = grid
         self.method = method
         self.dt = dt

@@ -7,6 +7,13 @@ loading the kernels.
 
 #: How cells and distances are computed (:func:`gridcov.geodesic_voronoi`).
 METHODS = ("dijkstra", "fmm", "anyangle")
+#: The method every entry point uses when none is given: the exact any-angle distance
+#: (to rounding; 0.0 % error against the exact geodesic, where grid Dijkstra is off by
+#: up to 68 % behind corners and fast marching up to 38 %, benchmarks/results/accuracy.md).
+#: One default across the library, so a partition, a Lloyd run, its distributed twin and a
+#: deployment agree unless a method is named. Pass method="dijkstra" for the grid metric
+#: (faster on corner-dense maps, and the one the detection objective runs on).
+DEFAULT_METHOD = "anyangle"
 #: How a robot's goal is taken from its cell (:class:`gridcov.Coverage`).
 CENTROID_LAWS = ("projected", "geodesic")
 #: Start modes (:func:`gridcov.start_positions`); a start may also be listed positions.

@@ -34,7 +34,7 @@ import numpy as np
 from ._kernels.common import padded_state
 from ._validate import choice, finite_real, positive_int, positive_number, radii, radius_setting, readonly
 from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, check_capacity, check_speeds
-from .choices import CENTROID_LAWS, FEEDFORWARDS, METHODS, START_MODES
+from .choices import CENTROID_LAWS, DEFAULT_METHOD, FEEDFORWARDS, METHODS, START_MODES
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
@@ -72,7 +72,7 @@ class Coverage:
         return (f"Coverage({len(self._positions)} robots, map {h}x{w}, at step {self.index}; "
                 f"method={self.method!r}, centroid={self.centroid!r}, max_speed {speed}, dt {self.dt:g} s)")
 
-    def __init__(self, grid: GridMap, start, *, density=None, method: str = "dijkstra",
+    def __init__(self, grid: GridMap, start, *, density=None, method: str = DEFAULT_METHOD,
                  centroid: str = "projected", max_speed=None, dt: float = 1.0,
                  tol: float | None = None, patience: int = 3, sensing: Sensing | None = None,
                  order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
@@ -345,7 +345,7 @@ class Coverage:
         return out
 
 
-def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = "dijkstra",
+def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = DEFAULT_METHOD,
           centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
           tol: float | None = None, patience: int = 3, sensing: Sensing | None = None,
           robots: int | None = None, seed=0, order: int = 2, incremental: bool = True, weights=None,

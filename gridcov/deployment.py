@@ -33,7 +33,7 @@ import numpy as np
 from ._kernels import common, search
 from .assignment import Assignment, Drive, assign_goals, drive, geodesic_distance_matrix, shortest_path
 from ._validate import choice, positive_int, readonly, seed_rng
-from .choices import METHODS, OBJECTIVES, SEEDING_MODES
+from .choices import DEFAULT_METHOD, METHODS, OBJECTIVES, SEEDING_MODES
 from .coverage import Coverage
 from .density import as_density
 from .errors import InputError, describe
@@ -84,7 +84,7 @@ class Deployment:
                 f"{self.relocations} relocations; {self.steps_used} Lloyd steps in {self.seconds:.2g} s)")
 
 
-def deploy(grid: GridMap, start=None, *, robots: int | None = None, density=None, method: str = "dijkstra",
+def deploy(grid: GridMap, start=None, *, robots: int | None = None, density=None, method: str = DEFAULT_METHOD,
            starts: int = 1, budget_steps: int = 4000, relocation_rounds: int = 20, candidates: int = 3,
            seed=0, lloyd_iterations: int = 500, progress=None) -> Deployment:
     """A near-optimal deployment of a team on ``grid``.
@@ -361,7 +361,7 @@ def split_cell(part: Partition, j: int):
     return run.final_positions[0], run.final_positions[1]
 
 
-def plan_deployment(grid: GridMap, start, *, density=None, method: str = "dijkstra", starts: int = 1,
+def plan_deployment(grid: GridMap, start, *, density=None, method: str = DEFAULT_METHOD, starts: int = 1,
                     budget_steps: int = 4000, objective: str = "total", seed=0, progress=None):
     """What ``gridcov run --deploy`` does before driving: the near-optimal deployment
     from ``start`` and the assignment of the robots to its positions (``progress`` as

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .choices import CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, \
+from .choices import DEFAULT_METHOD, CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, \
     PATH_MODES
 from .errors import describe
 from .scenario_checks import (UNLIMITED, Expected, Nested, ScenarioError, boolean, covariance, increasing_times,
@@ -86,7 +86,7 @@ class RobotsSpec:
 
 @dataclass(frozen=True)
 class MotionSpec:
-    method: str = "dijkstra"
+    method: str = DEFAULT_METHOD
     centroid: str = "projected"
     max_speed: float | None = 1.0
     dt: float = 1.0
@@ -287,8 +287,8 @@ class Scenario:
         m = self.motion
         if m.objective == "detection" and (self.sensing is None or m.method != "dijkstra" or r.radius
                                            or r.cells != "plain" or r.balance):
-            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], Dijkstra, plain cells '
-                                f'and no radius')
+            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], method = "dijkstra", '
+                                f'plain cells and no radius')
         if isinstance(r.radius, tuple) and len(r.radius) != r.count:
             raise ScenarioError(f"{source}: [robots] radius: expected one radius per robot ({r.count}), "
                                 f"got {len(r.radius)}")

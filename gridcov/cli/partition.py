@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import density as densities
 from .._atomic import atomic_path, refuse_existing
-from ..choices import METHODS
+from ..choices import DEFAULT_METHOD, METHODS
 from ..errors import InputError, describe
 from ..partition import geodesic_voronoi
 from .options import checked, map_argument, map_options, open_map, overwrite_option
@@ -100,8 +100,8 @@ def _density(ctx, param, value):
 @map_argument
 @click.option("--sites", "sites_path", required=True, type=click.Path(dir_okay=False),
               help="CSV with columns x,y or JSON list of [x, y], in metres.")
-@click.option("--method", type=click.Choice(METHODS), default="dijkstra", show_default=True,
-              help="Exact grid Dijkstra, fast marching, or exact any-angle distances.")
+@click.option("--method", type=click.Choice(METHODS), default=DEFAULT_METHOD, show_default=True,
+              help="Exact any-angle distances (the true geodesic, to rounding), exact grid Dijkstra, or fast marching.")
 @click.option("--density", callback=_density, metavar="uniform|IMAGE",
               help="Density for masses and centroids: uniform (default) or an image over the map's extent "
                    "with the map's aspect ratio.")

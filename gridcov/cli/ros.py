@@ -8,7 +8,7 @@ import math
 import click
 from click.core import ParameterSource
 
-from ..choices import CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, METHODS
+from ..choices import DEFAULT_METHOD, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, METHODS
 
 
 def _sensing(radius, falloff, scale):
@@ -31,7 +31,7 @@ def _law_extra(radius, objective, sensing_radius, method) -> dict:
         extra["radius"] = radius
     if objective == "detection":
         if sensing_radius is None or method != "dijkstra" or radius is not None:
-            raise click.UsageError("--objective detection needs --sensing-radius, Dijkstra cells and no --radius")
+            raise click.UsageError("--objective detection needs --sensing-radius, --method dijkstra and no --radius")
         extra["objective"] = objective
     return extra
 
@@ -40,8 +40,8 @@ def law_options(func):
     """The controller options shared with ``gridcov run`` (method, centroid law) and the
     sensing model of a scenario's [sensing] section."""
     options = [
-        click.option("--method", type=click.Choice(METHODS), default="dijkstra", show_default=True,
-                     help="Geodesic distances: exact grid Dijkstra, fast marching, or exact any-angle."),
+        click.option("--method", type=click.Choice(METHODS), default=DEFAULT_METHOD, show_default=True,
+                     help="Geodesic distances: exact any-angle (the true geodesic), exact grid Dijkstra, or fast marching."),
         click.option("--centroid", type=click.Choice(CENTROID_LAWS), default="projected", show_default=True,
                      help="Goal law."),
         click.option("--sensing-radius", type=float, default=None, metavar="M",

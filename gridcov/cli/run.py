@@ -71,7 +71,8 @@ def _starts(ctx, param, value):
 @click.option("--snap", is_flag=True, default=None, help="Move --starts positions on obstacles to free cells.")
 @click.option("--seed", type=int, callback=checked("robots", "seed"), help="Seed of the random start (default 0).")
 @click.option("--method", type=click.Choice(METHODS), default=None,
-              help="Geodesic distances: exact grid Dijkstra, fast marching, or exact any-angle (default dijkstra).")
+              help="Geodesic distances: exact any-angle (default: the true geodesic, to rounding), "
+                   "exact grid Dijkstra (faster on corner-dense maps), or fast marching.")
 @click.option("--centroid", type=click.Choice(CENTROID_LAWS), default=None,
               help="Goal law (default projected).")
 @click.option("--max-speed", callback=_max_speed, metavar="M/S",
@@ -123,7 +124,7 @@ def run(ctx, source, out, overwrite, resume, quiet, density, density_resize, sta
     summary.json. Options override the scenario file.
 
     Defaults for a bare map: 16 robots from a random start (seed 0), uniform density,
-    Dijkstra cells, projected centroids, 1 m/s, 1 s steps, at most 300 steps, settled
+    exact any-angle cells, projected centroids, 1 m/s, 1 s steps, at most 300 steps, settled
     when no robot moves 0.2 of a cell for 3 steps, only the largest free component.
 
     \b

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._kernels.common import padded_state
 from .._validate import choice, fraction, positive_int, positive_number, radii, radius_setting, readonly
-from ..choices import CENTROID_LAWS
+from ..choices import CENTROID_LAWS, DEFAULT_METHOD
 from ..starts import resolve_start
 from ..stepping import RunRecord, Step, StopRule, iter_steps, stop_tolerance
 from ..density import as_density
@@ -49,7 +49,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
         processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
         hops: int | None = 1, objective: str = "locational", sensing=None,
-        method: str = "dijkstra", robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
+        method: str = DEFAULT_METHOD, robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -244,7 +244,7 @@ class ObservedTeam:
 
     def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
                  plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None, ascend: bool = False,
-                 method: str = "dijkstra", robot_loss: str = "raise", rule: StopRule | None = None,
+                 method: str = DEFAULT_METHOD, robot_loss: str = "raise", rule: StopRule | None = None,
                  timeout: int = 0):
         self.grid = grid
         self.method = method
@@ -371,7 +371,7 @@ class ObservedTeam:
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method="dijkstra",
+              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method=DEFAULT_METHOD,
               robot_loss="raise"):
     n = len(pos)
     # a fault shows only when the neighbours' timeout runs out: no convergence before

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..choices import DEFAULT_METHOD
 from ..coverage import Coverage
 from ..density import as_density
 from ..grid import GridMap
@@ -39,7 +40,7 @@ class Goals:
 class CoverageLaw:
     """The controller's options, as :class:`gridcov.Coverage` takes them."""
 
-    method: str = "dijkstra"
+    method: str = DEFAULT_METHOD
     centroid: str = "projected"
     sensing: Sensing | None = None
     # further Coverage keyword arguments (one entry per option a later controller adds)

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._validate import positive_int, positive_number
-from ..choices import CENTROID_LAWS, METHODS
+from ..choices import CENTROID_LAWS, DEFAULT_METHOD, METHODS
 from ..errors import InputError
 
 POSE_TYPE_NAMES = ("PoseWithCovarianceStamped", "PoseStamped", "Odometry")
@@ -67,7 +67,7 @@ class NodeSettings:
     patience: int = 3
     density: str | None = None
     density_topic: str | None = None
-    method: str = "dijkstra"
+    method: str = DEFAULT_METHOD
     centroid: str = "projected"
     sensing: object = None                  # a gridcov.Sensing
     unknown: str = "obstacle"

@@ -32,12 +32,13 @@ def main(argv=None) -> int:
 
     grid = gridcov.load_map(ROOT / "maps" / "office.yaml")
     start = gridcov.start_positions(grid, args.robots, "random", seed=0)
-    kw = dict(iterations=args.iterations, max_speed=1.0)
+    # Dijkstra cells: the relay, range-limited windows and the detection ascent are theirs
+    kw = dict(iterations=args.iterations, max_speed=1.0, method="dijkstra")
     central = gridcov.lloyd(grid, start, **kw)
     print(f"centralized Lloyd: H = {central.final_cost:.1f}, settled at step {central.converged_step}")
 
     def report(name, run):
-        h = gridcov.geodesic_voronoi(grid, run.final_positions).cost
+        h = gridcov.geodesic_voronoi(grid, run.final_positions, method="dijkstra").cost
         settled = "not settled" if run.converged_step is None else f"settled at step {run.converged_step}"
         print(f"{name:42s} H / centralized {h / central.final_cost:5.2f}, cells claimed twice up to "
               f"{100 * run.overlap_fraction.max():5.1f} %, {settled}")

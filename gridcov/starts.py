@@ -151,7 +151,8 @@ def _corner_start(grid: GridMap, n: int, component: np.ndarray) -> np.ndarray:
     corner = np.array([ox, oy])
     anchor = nearest_free_cell(GridMap(component, res, grid.origin), corner)
     spacing = max(1, int(round(0.01 * max(width, height) / res)))
-    anchor_part = geodesic_voronoi(GridMap(component, res, grid.origin), grid.cell_to_world([anchor]))
+    anchor_part = geodesic_voronoi(GridMap(component, res, grid.origin), grid.cell_to_world([anchor]),
+                                   method="dijkstra")     # start positions do not follow the default
     rows, cols = np.nonzero(component)
     on_lattice = ((rows - anchor[0]) % spacing == 0) & ((cols - anchor[1]) % spacing == 0)
     rows, cols = rows[on_lattice], cols[on_lattice]

@@ -84,7 +84,8 @@ def test_shortest_path_is_the_taut_string():
     want = taut_string_length(grid.free, grid.resolution, grid.origin, [1.0, 4.0], [9.0, 4.0])
     assert polyline_length(path) == pytest.approx(want, rel=1e-12)
     # shorter than the grid's path pulled taut
-    assert polyline_length(path) < polyline_length(shortest_path(grid, [1.0, 4.0], [9.0, 4.0])) - 1e-6
+    grid_path = shortest_path(grid, [1.0, 4.0], [9.0, 4.0], method="dijkstra")
+    assert polyline_length(path) < polyline_length(grid_path) - 1e-6
 
 
 def test_exact_distances_to_points_and_their_paths():

@@ -356,7 +356,8 @@ def test_a_cycling_run_stops_and_says_so():
     """On the Intel map 24 robots end hopping between two states: the run stops when
     they stand where they stood before, instead of running out its 300 steps."""
     grid = gridcov.load_map(gridcov_maps("slam/intel.yaml")).largest_component()
-    run = lloyd(grid, "random", robots=24, seed=0, max_speed=1.0, iterations=300)
+    # Dijkstra named: the cycle comes from its discrete metric (any-angle cells settle here)
+    run = lloyd(grid, "random", robots=24, seed=0, max_speed=1.0, iterations=300, method="dijkstra")
     assert run.stop_reason == "cycle" and not run.converged and run.steps < 300
     returned, period = run.cycle
     assert period >= 2 and run.steps - returned == period

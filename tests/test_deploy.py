@@ -82,7 +82,7 @@ def test_second_distances_match_scipy():
     free[5:20, 12:14] = False
     grid = GridMap(free, resolution=0.2)
     pos = gridcov.start_positions(grid, 5, "random", seed=4)
-    part = gridcov.geodesic_voronoi(grid, pos)
+    part = gridcov.geodesic_voronoi(grid, pos, method="dijkstra")
     cells = part.site_cells
     per_site = dijkstra(motion_graph(free, 0.2), indices=cells[:, 0] * 30 + cells[:, 1]).reshape(5, 25, 30)
     lab = part.labels
@@ -199,7 +199,7 @@ def reference_seeding(grid, n, mode, seed, density=None):
         centre = np.array([(phi * xx).sum(), (phi * yy).sum()]) / phi.sum()
         chosen = [gridcov.sites.nearest_free_cell(sub, centre)]
     for _ in range(1, n):
-        d = gridcov.geodesic_voronoi(sub, grid.cell_to_world(np.array(chosen))).distance[cells[:, 0], cells[:, 1]]
+        d = gridcov.geodesic_voronoi(sub, grid.cell_to_world(np.array(chosen)), method="dijkstra").distance[cells[:, 0], cells[:, 1]]
         score = weights * d * d
         if mode == "kmeans++":
             chosen.append(cells[rng.choice(len(cells), p=score / score.sum())])
@@ -268,7 +268,7 @@ def test_a_start_lloyd_stops_stall_steps_after_its_best():
 
     grid = gridcov.load_map(gridcov_map("office.yaml"))
     start = gridcov.start_positions(grid, 16, "random", seed=5)
-    costs = gridcov.lloyd(grid, start, iterations=500, tol=0.0, patience=1).costs
+    costs = gridcov.lloyd(grid, start, iterations=500, tol=0.0, patience=1, method="dijkstra").costs
     stop = next((t for t in range(1, len(costs) + 1) if t - 1 - int(np.argmin(costs[:t])) >= deployment.STALL),
                 None)
     assert stop is not None and stop < len(costs) - 1        # this run's tail does stall
@@ -277,4 +277,4 @@ def test_a_start_lloyd_stops_stall_steps_after_its_best():
     positions, cost, part = search.lloyd(start)
     assert search.spent == stop
     assert cost == costs[:stop].min() == part.cost
-    np.testing.assert_array_equal(part.labels, gridcov.geodesic_voronoi(grid, positions).labels)
+    np.testing.assert_array_equal(part.labels, gridcov.geodesic_voronoi(grid, positions, method="dijkstra").labels)

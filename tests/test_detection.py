@@ -29,7 +29,7 @@ def ascent(grid, sensing, positions, me, phi):
 
 
 def value(grid, sensing, positions, phi):
-    return sensing.detection(geodesic_voronoi(grid, positions, density=phi))
+    return sensing.detection(geodesic_voronoi(grid, positions, density=phi, method="dijkstra"))
 
 
 @pytest.mark.parametrize("a", [0.2, 0.35, 0.5, 0.65])
@@ -104,7 +104,7 @@ def test_the_ascent_never_falls_and_never_ends_below_plain_lloyd(name, density, 
     phi = hotspots(grid) if density else None
     sensing = Sensing(radius, falloff)
     start = gridcov.start_positions(grid, 12, "random", seed=1)
-    kw = dict(density=phi, sensing=sensing, max_speed=1.0, iterations=120)
+    kw = dict(density=phi, sensing=sensing, max_speed=1.0, iterations=120, method="dijkstra")
     plain = gridcov.lloyd(grid, start, **kw)
     ascent_run = gridcov.lloyd(grid, start, objective="detection", **kw)
     (switch,) = ascent_run.stage_steps
@@ -121,7 +121,8 @@ def test_detection_in_jumps_and_on_a_maze():
     """Without a speed limit, from a random start on a maze: still never falls."""
     grid = gridcov.load_map(MAPS / "maze.yaml")
     sensing = Sensing(1.0, "exponential")
-    run = gridcov.lloyd(grid, "random", robots=10, seed=4, sensing=sensing, objective="detection", iterations=80)
+    run = gridcov.lloyd(grid, "random", robots=10, seed=4, sensing=sensing, objective="detection", iterations=80,
+                       method="dijkstra")
     switch = run.stage_steps[0]
     assert (np.diff(run.detection[switch:]) >= 0).all()
     assert run.detection[-1] > run.detection[switch]      # it did gain something
@@ -132,7 +133,8 @@ def test_distributed_detection_is_centralized_to_the_bit():
     phi = hotspots(grid)
     sensing = Sensing(1.5, "exponential")
     start = gridcov.start_positions(grid, 10, "random", seed=2)
-    kw = dict(density=phi, sensing=sensing, max_speed=1.0, objective="detection", iterations=60)
+    kw = dict(density=phi, sensing=sensing, max_speed=1.0, objective="detection", iterations=60,
+              method="dijkstra")
     central = gridcov.lloyd(grid, start, **kw)
     team = distributed.run(grid, start, record=True, **kw)
     np.testing.assert_array_equal(team.positions, central.positions)
@@ -160,7 +162,7 @@ def test_at_the_required_range_each_robot_proposes_and_decides_as_the_centralize
                  for i in range(len(pos))]
     movers = detection.schedule(pos, proposals, sensing, grid.resolution)
     assert movers.any() and not movers.all()
-    settings = agent_module.AgentSettings(max_speed=1.0, objective="detection", sensing=sensing)
+    settings = agent_module.AgentSettings(max_speed=1.0, objective="detection", sensing=sensing, method="dijkstra")
     for i in range(len(pos)):
         a = agent_module.RobotAgent(i, pos[i], grid, distributed.KnownDensity(phi), settings)
         a.stage = "ascend"
@@ -179,7 +181,7 @@ def test_short_range_warns_for_the_ascent():
     grid = synthetic.empty_square(6.0, 0.1)
     with pytest.warns(gridcov.GridcovWarning, match="the ascent is no longer exact"), \
             pytest.warns(gridcov.GridcovWarning, match="hear no other robot at the start"):   # issue 18's guard
-        distributed.run(grid, "random", robots=4, sensing=Sensing(1.0), objective="detection", comm_range=2.0,
+        distributed.run(grid, "random", robots=4, sensing=Sensing(1.0), objective="detection", comm_range=2.0, method="dijkstra",
                         iterations=2, max_speed=1.0)
 
 
@@ -188,8 +190,8 @@ def test_short_range_warns_for_the_ascent():
     (dict(objective="detection"), 'sensing: objective="detection" needs a sensing model, gridcov.Sensing(radius, '
                                   'falloff); got None'),
     (dict(objective="detection", sensing=Sensing(1.0), method="fmm"),
-     'method: objective="detection" runs on Dijkstra cells, got \'fmm\''),
-    (dict(objective="detection", sensing=Sensing(1.0), radius=2.0),
+     'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra", got \'fmm\''),
+    (dict(objective="detection", sensing=Sensing(1.0), radius=2.0, method="dijkstra"),
      'radius: objective="detection" limits cells to the sensing radius itself; leave radius out, got 2.0'),
 ])
 def test_bad_objective_arguments(kwargs, text):
@@ -213,7 +215,8 @@ def test_detection_refuses_weighted_cells_and_moving_densities(extra, given):
     if extra == "moving":
         extra = dict(density=gridcov.moving.MovingGaussians([[0.5, 0.5], [3.5, 3.5]], sigma=0.5))
     with pytest.raises(InputError) as caught:
-        gridcov.Coverage(grid, [[1.0, 1.0], [3.0, 3.0]], sensing=Sensing(1.0), objective="detection", **extra)
+        gridcov.Coverage(grid, [[1.0, 1.0], [3.0, 3.0]], sensing=Sensing(1.0), objective="detection",
+                         method="dijkstra", **extra)
     assert str(caught.value) == f'objective: "detection" runs on plain cells of a fixed density, got {given}'
     gridcov.Coverage(grid, [[1.0, 1.0], [3.0, 3.0]], sensing=Sensing(1.0), **extra)   # fine for Lloyd
 
@@ -223,13 +226,13 @@ def test_scenario_and_cli_objective(tmp_path, capsys):
     from gridcov.scenario import Scenario, ScenarioError
 
     s = Scenario.for_map(MAPS / "u_passage.yaml", robots={"count": 4}, motion={"objective": "detection",
-                         "iterations": 30}, sensing={"radius": 1.0, "falloff": "none"}, output={"animation": False})
+                         "iterations": 30, "method": "dijkstra"}, sensing={"radius": 1.0, "falloff": "none"}, output={"animation": False})
     assert Scenario.from_dict(s.to_dict()) == s
     with pytest.raises(ScenarioError, match=re.escape('[motion] objective: "detection" needs [sensing]')):
         Scenario.for_map(MAPS / "u_passage.yaml", motion={"objective": "detection"})
     path = tmp_path / "s.toml"
     path.write_text(f'[map]\npath = "{MAPS / "u_passage.yaml"}"\n[robots]\ncount = 4\n[sensing]\nradius = 1.0\n'
-                    f'falloff = "none"\n[motion]\niterations = 30\n[output]\nanimation = false\n')
+                    f'falloff = "none"\n[motion]\niterations = 30\nmethod = "dijkstra"\n[output]\nanimation = false\n')
     assert main(["run", str(path), "--objective", "detection", "--out", str(tmp_path / "run")]) == 0
     out = capsys.readouterr().out
     assert "detection" in out
@@ -247,7 +250,7 @@ def test_a_detection_run_interrupted_in_its_ascent_resumes_exactly(tmp_path):
     from gridcov.scenario import Scenario
 
     s = Scenario.for_map(MAPS / "office.yaml", robots={"count": 8, "seed": 2},
-                         motion={"objective": "detection", "iterations": 80}, sensing={"radius": 1.5, "falloff": "none"},
+                         motion={"objective": "detection", "iterations": 80, "method": "dijkstra"}, sensing={"radius": 1.5, "falloff": "none"},
                          output={"animation": False})
     full = run_scenario(s, tmp_path / "full")
     switch = full.coverage.stage_steps[0]
@@ -261,5 +264,5 @@ def test_a_detection_run_interrupted_in_its_ascent_resumes_exactly(tmp_path):
     assert resumed.coverage.stage_steps == full.coverage.stage_steps
     grid = gridcov.load_map(MAPS / "office.yaml")
     direct = gridcov.lloyd(grid, full.coverage.positions[0], sensing=Sensing(1.5, "none"), objective="detection",
-                           iterations=80, max_speed=1.0)
+                           method="dijkstra", iterations=80, max_speed=1.0)
     np.testing.assert_array_equal(direct.positions, full.coverage.positions)

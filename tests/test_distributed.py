@@ -1,5 +1,7 @@
-"""Distributed coverage against the centralized controller, which is itself held against
-scipy's Dijkstra and exact geometry elsewhere (test_golden, test_coverage)."""
+"""Distributed coverage on Dijkstra cells (named: the windows and their certificate are
+Dijkstra's; tests/test_distributed_anyangle.py has the any-angle ones) against the centralized
+controller, which is itself held against scipy's Dijkstra and exact geometry elsewhere
+(test_golden, test_coverage)."""
 
 import math
 
@@ -38,7 +40,7 @@ def neighbour_range(grid, run):
     every step of a centralized run."""
     longest = 0.0
     for pos in run.positions:
-        part = geodesic_voronoi(grid, pos)
+        part = geodesic_voronoi(grid, pos, method="dijkstra")
         for i, j in legal_move_neighbours(part.labels, grid.free):
             longest = max(longest, float(np.hypot(*(pos[i] - pos[j]))))
     return longest
@@ -53,7 +55,8 @@ def test_equal_to_centralized_to_the_bit(name, centroid, speed):
     grid = gridcov.load_map(MAPS / name)
     phi = gridcov.density.gaussian_mixture(grid, [[3.0, 3.0]], sigma=2.0, baseline=0.1)
     start = gridcov.start_positions(grid, 9, "random", seed=3)
-    kw = dict(density=phi, iterations=25, centroid=centroid, max_speed=speed)
+    # method named: neighbour_range takes the grid adjacency of Dijkstra cells
+    kw = dict(density=phi, iterations=25, centroid=centroid, max_speed=speed, method="dijkstra")
     central = gridcov.lloyd(grid, start, **kw)
     reach = neighbour_range(grid, central) * (1 + 1e-9)
     dist = distributed.run(grid, start, comm_range=reach, record=True, **kw)
@@ -63,7 +66,7 @@ def test_equal_to_centralized_to_the_bit(name, centroid, speed):
     assert dist.converged_step == central.converged_step
     # every robot's own cell and its distances are the centralized ones, every step
     for t, cells in enumerate(dist.cells):
-        part = geodesic_voronoi(grid, central.positions[t], density=phi)
+        part = geodesic_voronoi(grid, central.positions[t], density=phi, method="dijkstra")
         for i, (region, distances) in enumerate(cells):
             truth = np.argwhere(part.labels == i)
             np.testing.assert_array_equal(region.cells(), truth)
@@ -76,12 +79,12 @@ def test_range_limit_was_binding_in_the_equivalence_case():
     equality is not everyone talking to everyone."""
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 9, "random", seed=3)
-    central = gridcov.lloyd(grid, start, iterations=25, max_speed=0.5)
+    central = gridcov.lloyd(grid, start, method="dijkstra", iterations=25, max_speed=0.5)
     reach = neighbour_range(grid, central) * (1 + 1e-9)
     pos = central.positions
     apart = np.hypot(*(pos[:, :, None, :] - pos[:, None, :, :]).transpose(3, 0, 1, 2))
     assert (apart > reach).any(axis=(1, 2)).all()          # out-of-range pairs at every step
-    dist = distributed.run(grid, start, comm_range=reach, iterations=25, max_speed=0.5)
+    dist = distributed.run(grid, start, method="dijkstra", comm_range=reach, iterations=25, max_speed=0.5)
     np.testing.assert_array_equal(dist.positions, central.positions)
 
 
@@ -90,8 +93,8 @@ def test_without_the_certificate_a_window_goes_wrong_on_a_maze(monkeypatch):
     window instead and the maze run departs from the centralized one."""
     grid = gridcov.load_map(MAPS / "maze.yaml")
     start = gridcov.start_positions(grid, 9, "random", seed=3)
-    central = gridcov.lloyd(grid, start, iterations=10)
-    exact = distributed.run(grid, start, iterations=10, min_margin=1)
+    central = gridcov.lloyd(grid, start, method="dijkstra", iterations=10)
+    exact = distributed.run(grid, start, method="dijkstra", iterations=10, min_margin=1)
     np.testing.assert_array_equal(exact.positions, central.positions)
     assert (exact.attempts > 1).any()      # small windows were refused and grown
 
@@ -102,7 +105,7 @@ def test_without_the_certificate_a_window_goes_wrong_on_a_maze(monkeypatch):
         return self._region_of(labels, free.shape, r0, c0, me) if region is False else region
 
     monkeypatch.setattr(agent_module.RobotAgent, "_certified_region", accept_anything)
-    naive = distributed.run(grid, start, iterations=10, min_margin=1)
+    naive = distributed.run(grid, start, method="dijkstra", iterations=10, min_margin=1)
     assert not np.array_equal(naive.positions, central.positions)
 
 
@@ -116,11 +119,11 @@ def test_agent_cell_matches_partition_for_random_sites(name):
         n = int(rng.integers(2, 14))
         sites = grid.cell_to_world(free[rng.choice(len(free), n, replace=False)])
         sites = sites + rng.uniform(-0.4, 0.4, sites.shape) * grid.resolution
-        part = geodesic_voronoi(grid, sites)
+        part = geodesic_voronoi(grid, sites, method="dijkstra")
         phi = gridcov.density.uniform(grid)
         for i in range(n):
             a = agent_module.RobotAgent(i, sites[i], grid, distributed.KnownDensity(phi),
-                                        agent_module.AgentSettings(min_margin=1))
+                                        agent_module.AgentSettings(min_margin=1, method="dijkstra"))
             inbox = [(j, msg.position_message(j, 0, sites[j])) for j in range(n) if j != i]
             a.phase(0, 0, [])
             _, info = a.phase(1, 0, inbox)
@@ -137,7 +140,7 @@ def test_short_range_robots_claim_the_same_cells_but_leave_none():
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 10, "random", seed=4)
     with pytest.warns(GridcovWarning, match="2 of the 10 robots hear no other robot at the start"):
-        run = distributed.run(grid, start, comm_range=4.0, iterations=20, max_speed=0.5, timeout=0)
+        run = distributed.run(grid, start, method="dijkstra", comm_range=4.0, iterations=20, max_speed=0.5, timeout=0)
     assert run.overlap_fraction.max() > 0.01
     assert (run.gap_fraction == 0).all()
 
@@ -145,9 +148,9 @@ def test_short_range_robots_claim_the_same_cells_but_leave_none():
 def test_short_range_costs_more():
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 10, "random", seed=4)
-    full = distributed.run(grid, start, iterations=60, max_speed=0.5)
+    full = distributed.run(grid, start, method="dijkstra", iterations=60, max_speed=0.5)
     with pytest.warns(GridcovWarning, match="hear no other robot at the start"):
-        short = distributed.run(grid, start, comm_range=3.0, iterations=60, max_speed=0.5)
+        short = distributed.run(grid, start, method="dijkstra", comm_range=3.0, iterations=60, max_speed=0.5)
     assert short.costs[-1] > 1.05 * full.costs[-1]      # measured: 1.67x at 4 m, 5x at 2 m
 
 
@@ -185,7 +188,7 @@ def test_region_intersection_matches_sets():
 def test_loss_and_delay_are_as_configured():
     grid = gridcov.synthetic.empty_square(6.0, 0.1)
     start = gridcov.start_positions(grid, 8, "random", seed=2)
-    run = distributed.run(grid, start, iterations=12, loss=0.3, delay=(1, 2), seed=5, record=True, tol=0.0)
+    run = distributed.run(grid, start, method="dijkstra", iterations=12, loss=0.3, delay=(1, 2), seed=5, record=True, tol=0.0)
     m = run.messages
     copies = m["received_messages"].sum() + m["lost"].sum()
     # binomial: 30 % of the copies lost, within 5 standard deviations
@@ -204,10 +207,10 @@ def test_line_of_sight_blocks_through_walls():
     assert not gridcov.distributed.Medium(grid, 2, link="line_of_sight").hears(
         0, np.array(start), np.ones(2, bool)).size
     with pytest.warns(GridcovWarning, match=r"\(line_of_sight\), 2 of the 2 robots hear no other robot"):
-        run = distributed.run(grid, start, iterations=1, link="line_of_sight")
+        run = distributed.run(grid, start, method="dijkstra", iterations=1, link="line_of_sight")
     assert run.messages["received_messages"].sum() == 0
     assert (run.overlap_fraction > 0.9).all()       # each claims the whole U, not hearing the other
-    open_air = distributed.run(grid, start, iterations=1)
+    open_air = distributed.run(grid, start, method="dijkstra", iterations=1)
     assert open_air.messages["received_messages"].sum() > 0
     assert (open_air.overlap_fraction == 0).all()
 
@@ -215,7 +218,7 @@ def test_line_of_sight_blocks_through_walls():
 def test_robots_only_used_what_was_delivered_to_them():
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 8, "random", seed=6)
-    run = distributed.run(grid, start, iterations=15, max_speed=0.5, loss=0.2, delay=(0, 1), comm_range=6.0,
+    run = distributed.run(grid, start, method="dijkstra", iterations=15, max_speed=0.5, loss=0.2, delay=(0, 1), comm_range=6.0,
                           knowledge="sensed", sensing_radius=1.0, record=True, seed=3)
     used = sum(len(v) for v in run.provenance.values())
     kinds = {rec[2] for v in run.provenance.values() for rec in v}
@@ -238,7 +241,7 @@ def test_sensed_knowledge_spreads_and_coverage_improves():
     grid = gridcov.load_map(MAPS / "office.yaml")
     phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
     start = gridcov.start_positions(grid, 10, "random", seed=4)
-    kw = dict(density=phi, iterations=150, max_speed=0.5)
+    kw = dict(density=phi, iterations=150, max_speed=0.5, method="dijkstra")
     clairvoyant = distributed.run(grid, start, **kw)
     sensed = distributed.run(grid, start, knowledge="sensed", sensing_radius=1.0, **kw)
     known = sensed.known_fraction.mean(axis=1)
@@ -253,17 +256,17 @@ def test_each_robot_senses_to_its_own_radius():
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 3, "random", seed=2)
     radii = [0.5, 2.0, 1.0]
-    run = distributed.run(grid, start, knowledge="sensed", sensing_radius=radii, iterations=1, max_speed=0.5)
+    run = distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=radii, iterations=1, max_speed=0.5)
     for i, radius in enumerate(radii):
         disc = distributed.Sensor(grid, gridcov.density.uniform(grid), radius).read(start[i])[0]
         assert run.known_fraction[0, i] == len(disc) / grid.free_count
-    same = distributed.run(grid, start, knowledge="sensed", sensing_radius=[1.0] * 3, iterations=3, max_speed=0.5)
-    alike = distributed.run(grid, start, knowledge="sensed", sensing_radius=1.0, iterations=3, max_speed=0.5)
+    same = distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=[1.0] * 3, iterations=3, max_speed=0.5)
+    alike = distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=1.0, iterations=3, max_speed=0.5)
     assert same.positions.tobytes() == alike.positions.tobytes()
     with pytest.raises(InputError, match=r"^sensing_radius: expected one radius per robot \(3\), got 2$"):
-        distributed.run(grid, start, knowledge="sensed", sensing_radius=[1.0, 2.0])
+        distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=[1.0, 2.0])
     with pytest.raises(InputError, match=r"^sensing_radius: expected radii > 0 in metres, got -1"):
-        distributed.run(grid, start, knowledge="sensed", sensing_radius=[1.0, -1.0, 2.0])
+        distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=[1.0, -1.0, 2.0])
 
 
 def test_handover_carries_knowledge():
@@ -274,7 +277,7 @@ def test_handover_carries_knowledge():
     grid = gridcov.load_map(MAPS / "office.yaml")
     start = gridcov.start_positions(grid, 6, "random", seed=2)
     radius = 1.5      # 0.5 m: the robots never sense where a neighbour's cell will be, nothing to hand
-    run = distributed.run(grid, start, knowledge="sensed", sensing_radius=radius, iterations=30,
+    run = distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=radius, iterations=30,
                           max_speed=0.5, record=True)
     sensor = distributed.Sensor(grid, gridcov.density.uniform(grid), radius)
     gained = []

@@ -138,7 +138,8 @@ def test_a_range_that_leaves_robots_alone_warns():
     with pytest.warns(GridcovWarning, match=r"the range at which every robot hears all that compete .*; "
                                             r"comm_range: .* hear no other robot at the start .*; each will cover "
                                             r"only its own ball \(radius\)") as caught:   # one warning says both
-        distributed.run(grid, "random", robots=4, comm_range=0.1, iterations=3, max_speed=1.0, radius=0.5)
+        distributed.run(grid, "random", robots=4, comm_range=0.1, iterations=3, max_speed=1.0, radius=0.5,
+                        method="dijkstra")     # range-limited distributed cells are Dijkstra's
     assert len(caught) == 1
     with warnings.catch_warnings():
         warnings.simplefilter("error", GridcovWarning)

@@ -21,7 +21,7 @@ def office():
 def test_each_robot_keeps_to_its_own_top_speed(office):
     start = gridcov.start_positions(office, 6, "corner")
     speeds = np.array([0.3, 0.6, 1.0, 1.5, 0.3, 2.0])
-    run = lloyd(office, start, max_speed=speeds, dt=0.5, iterations=15)
+    run = lloyd(office, start, max_speed=speeds, dt=0.5, iterations=15, method="dijkstra")   # its figures
     assert (run.moved <= speeds * 0.5 + 1e-9).all()
     # the fast ones use their full budgets: each limit is its own, not the slowest's
     assert np.isclose(run.moved.max(axis=0)[[2, 3, 5]], speeds[[2, 3, 5]] * 0.5).all()
@@ -94,7 +94,8 @@ def test_the_rule_balances_robots_that_stand_still(office, kind):
 def test_balancing_brings_every_share_within_one_percent(office):
     start = gridcov.start_positions(office, 9, seed=3)
     speeds = np.array([1.0, 2.0, 1.5] * 3)
-    run = lloyd(office, start, max_speed=speeds, capacity="speed", iterations=150)
+    # Dijkstra named: with anyangle power cells this run did not settle in 150 steps (H rose)
+    run = lloyd(office, start, max_speed=speeds, capacity="speed", iterations=150, method="dijkstra")
     assert run.converged and run.balanced_step is not None
     assert run.balanced_step <= run.converged_step + 3   # settled means balanced too
     np.testing.assert_allclose(run.targets, speeds / speeds.sum())
@@ -200,6 +201,6 @@ def test_radii_for_another_team_size_are_refused_before_the_run(office):
 def test_the_detection_objective_refuses_per_robot_radii(office):
     with pytest.raises(InputError, match=r'^sensing: objective="detection" takes one sensing radius for the '
                                          r'whole team, got one per robot') as info:
-        Coverage(office, gridcov.start_positions(office, 2, seed=1), objective="detection",
+        Coverage(office, gridcov.start_positions(office, 2, seed=1), objective="detection", method="dijkstra",
                  sensing=gridcov.Sensing([1.0, 2.0]))
     assert "\n" not in str(info.value)

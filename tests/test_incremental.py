@@ -52,7 +52,7 @@ def test_random_walks_match_fresh_partitions(work_limit, seed, n, p_free, jump):
     positions = gridcov.start_positions(grid, n, "random", seed=seed % 1000)
     parts = IncrementalPartition(grid)
     for _ in range(7):
-        assert_same(parts.update(positions), gridcov.geodesic_voronoi(grid, positions))
+        assert_same(parts.update(positions), gridcov.geodesic_voronoi(grid, positions, method="dijkstra"))
         # some robots move a few cells, some far, some onto another robot's cell
         step = rng.normal(0, 0.2, positions.shape) * (rng.random(n) < 0.7)[:, None]
         far = rng.random(n) < jump * 0.3
@@ -66,7 +66,7 @@ def test_random_walks_match_fresh_partitions(work_limit, seed, n, p_free, jump):
 def test_real_map_walk_matches_and_reports():
     grid = gridcov.load_map(MAPS / "office.yaml")
     team = gridcov.Coverage(grid, gridcov.start_positions(grid, 20, "random", seed=3), max_speed=0.2,
-                            incremental=False)
+                            incremental=False, method="dijkstra")
     parts = IncrementalPartition(grid)
     modes = []
     for _ in range(12):
@@ -83,10 +83,10 @@ def test_fresh_partition_when_most_of_the_map_changes(monkeypatch):
     parts = IncrementalPartition(grid)
     parts.update(start)
     one_moves = start + [[0.1, 0.0], [0, 0], [0, 0], [0, 0]]       # a quarter of the map to redo
-    assert_same(parts.update(one_moves), gridcov.geodesic_voronoi(grid, one_moves))
+    assert_same(parts.update(one_moves), gridcov.geodesic_voronoi(grid, one_moves, method="dijkstra"))
     assert parts.last_update["mode"] == "incremental"
     all_move = one_moves + 0.1                                    # the whole map
-    assert_same(parts.update(all_move), gridcov.geodesic_voronoi(grid, all_move))
+    assert_same(parts.update(all_move), gridcov.geodesic_voronoi(grid, all_move, method="dijkstra"))
     assert parts.last_update == {"mode": "full", "moved": 4}
 
 
@@ -103,8 +103,8 @@ def test_standing_still_reuses_the_partition():
 def test_controller_with_and_without_incremental_is_identical():
     grid = gridcov.load_map(MAPS / "maze.yaml")
     start = gridcov.start_positions(grid, 10, "random", seed=8)
-    a = gridcov.lloyd(grid, start, max_speed=0.3, iterations=40, incremental=True)
-    b = gridcov.lloyd(grid, start, max_speed=0.3, iterations=40, incremental=False)
+    a = gridcov.lloyd(grid, start, max_speed=0.3, iterations=40, incremental=True, method="dijkstra")
+    b = gridcov.lloyd(grid, start, max_speed=0.3, iterations=40, incremental=False, method="dijkstra")
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.costs, b.costs)
 
@@ -121,8 +121,8 @@ def test_incremental_steps_equal_fresh_ones_for_weights_and_moving_densities(tea
                "unequal weights": {"weights": [0.0, 0.5, 1.0, 0.0, 2.0, 0.3]},
                "capacity": {"capacity": [1, 1, 1, 1, 2, 3]},
                "equal weights": {"weights": [0.7] * 6}}[team]
-    a = gridcov.lloyd(grid, start, max_speed=0.5, iterations=25, incremental=True, **options)
-    b = gridcov.lloyd(grid, start, max_speed=0.5, iterations=25, incremental=False, **options)
+    a = gridcov.lloyd(grid, start, max_speed=0.5, iterations=25, incremental=True, method="dijkstra", **options)
+    b = gridcov.lloyd(grid, start, max_speed=0.5, iterations=25, incremental=False, method="dijkstra", **options)
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.costs, b.costs)
 
@@ -132,18 +132,19 @@ def test_successive_teams_share_one_updater():
     a fresh team's bits; one that cannot use it says why."""
     grid = gridcov.load_map(MAPS / "office.yaml")
     shared = IncrementalPartition(grid)
-    first = gridcov.Coverage(grid, gridcov.start_positions(grid, 8, "random", seed=1), partitions=shared)
+    first = gridcov.Coverage(grid, gridcov.start_positions(grid, 8, "random", seed=1), partitions=shared,
+                             method="dijkstra")
     for _ in first.iter_steps(5):
         pass
     start = gridcov.start_positions(grid, 8, "random", seed=2)
-    second = gridcov.Coverage(grid, start, partitions=shared)
-    fresh = gridcov.Coverage(grid, start, incremental=False)
+    second = gridcov.Coverage(grid, start, partitions=shared, method="dijkstra")
+    fresh = gridcov.Coverage(grid, start, incremental=False, method="dijkstra")
     for a, b in zip(second.iter_steps(6), fresh.iter_steps(6)):
         assert_same(a.partition, b.partition)
         np.testing.assert_array_equal(a.positions, b.positions)
     other = gridcov.load_map(MAPS / "maze.yaml")
-    for grid_, options in ((grid, {"method": "fmm"}), (grid, {"centroid": "geodesic"}), (other, {}),
-                           (grid, {"density": np.ones(grid.shape)})):
+    for grid_, options in ((grid, {"method": "fmm"}), (grid, {"centroid": "geodesic", "method": "dijkstra"}),
+                           (other, {"method": "dijkstra"}), (grid, {"density": np.ones(grid.shape), "method": "dijkstra"})):
         with pytest.raises(gridcov.InputError, match="partitions: expected an IncrementalPartition"):
             gridcov.Coverage(grid_, gridcov.start_positions(grid_, 3, seed=0), partitions=shared, **options)
 
@@ -195,7 +196,7 @@ def test_two_thread_update_matches_fresh_partitions(seed, monkeypatch):
         monkeypatch.setattr(gridcov.config, "THREADS", 2)
         part = parts.update(positions)
         monkeypatch.setattr(gridcov.config, "THREADS", 1)
-        assert_same(part, gridcov.geodesic_voronoi(grid, positions))
+        assert_same(part, gridcov.geodesic_voronoi(grid, positions, method="dijkstra"))
         new = positions + rng.normal(0, 0.25, positions.shape)
         positions = np.where(grid.is_free(new)[:, None], new, positions)
     assert 2 in groups
@@ -220,7 +221,7 @@ def test_site_distances_grow_like_fresh_partitions(seed, n, p_free):
     flat = nearest.flat(cells)
     for k in range(n):
         nearest.add(chosen[k])
-        fresh = gridcov.geodesic_voronoi(grid, grid.cell_to_world(chosen[:k + 1]))
+        fresh = gridcov.geodesic_voronoi(grid, grid.cell_to_world(chosen[:k + 1]), method="dijkstra")
         np.testing.assert_array_equal(nearest.metres(flat), fresh.distance[cells[:, 0], cells[:, 1]])
 
 
@@ -235,7 +236,7 @@ def test_kept_partitions_never_change_while_later_ones_recycle_buffers():
     kept, copies, view = [], [], None
     for step in range(24):
         part = parts.update(positions)
-        assert_same(part, gridcov.geodesic_voronoi(grid, positions))
+        assert_same(part, gridcov.geodesic_voronoi(grid, positions, method="dijkstra"))
         if step % 5 == 0:
             kept.append(part)
             copies.append((part.labels.copy(), part.distance.copy()))
@@ -288,7 +289,7 @@ def test_published_arrays_and_moments_match_fresh_ones(publish, seed, n, p_free)
     parts = IncrementalPartition(grid)
     for _ in range(6):
         part = parts.update(positions)     # dropped each time: its buffer is recycled
-        with_fresh = gridcov.geodesic_voronoi(grid, positions)
+        with_fresh = gridcov.geodesic_voronoi(grid, positions, method="dijkstra")
         assert_same(part, with_fresh)
         del part
         new = positions + rng.normal(0, 0.3, positions.shape)

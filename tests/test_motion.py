@@ -84,7 +84,7 @@ def test_traced_paths_are_shortest_grid_paths_at_every_resolution():
     chains = {}
     for res in RESOLUTIONS:
         grid = grid_at(res)
-        part = geodesic_voronoi(grid, world(grid, site_rc))
+        part = geodesic_voronoi(grid, world(grid, site_rc), method="dijkstra")
         truth = grid_distance_field(grid.free, res, part.site_cells[0])
         for cell in map(tuple, np.argwhere(part.labels == 0)):
             chain = _trace(part, cell)

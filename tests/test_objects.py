@@ -47,7 +47,7 @@ def test_the_other_results_are_one_or_two_lines(office):
     found = gridcov.deploy(grid, robots=6, starts=1, budget_steps=60)
     trips = gridcov.assign_goals(grid, run.positions[0], found.positions)
     texts = {
-        "Coverage": (repr(team), "Coverage(6 robots, map 120x200, at step 1; method='dijkstra', centroid='projected', "
+        "Coverage": (repr(team), "Coverage(6 robots, map 120x200, at step 1; method='anyangle', centroid='projected', "
                                  "max_speed 0.5 m/s, dt 1 s)"),
         "Step": (repr(step), f"Step(0: 6 robots, H = {step.cost:.4g}, moved up to {step.moved.max():.3g} m)"),
         "Deployment": (repr(found), f"Deployment(6 robots, H = {found.cost:.4g} from the {found.start} start after "

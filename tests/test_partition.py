@@ -57,7 +57,7 @@ def sites_world(grid, cells, offsets):
 def test_dijkstra_matches_scipy(case):
     free, cells, offsets = case
     grid = GridMap(free, resolution=0.1, origin=(2.0, -1.0))
-    part = geodesic_voronoi(grid, sites_world(grid, cells, offsets))
+    part = geodesic_voronoi(grid, sites_world(grid, cells, offsets), method="dijkstra")
     _, best, labels, unique = oracle(free, cells, 0.1)
     finite = np.isfinite(best)
     np.testing.assert_array_equal(np.isfinite(part.distance), finite)
@@ -80,7 +80,7 @@ def test_partition_invariants(case):
     grid = GridMap(free, resolution=0.25)
     sites = sites_world(grid, cells, offsets)
     sites_copy = sites.copy()
-    part = geodesic_voronoi(grid, sites)
+    part = geodesic_voronoi(grid, sites, method="dijkstra")
     np.testing.assert_array_equal(sites, sites_copy)  # inputs are never modified
     labels = part.labels
     comp, _ = grid.components()
@@ -116,7 +116,7 @@ def test_dijkstra_matches_scipy_on_real_maps(path, n_sites):
     rng = np.random.default_rng(7)
     free_cells = np.argwhere(grid.free)
     cells = free_cells[rng.choice(len(free_cells), n_sites, replace=False)]
-    part = geodesic_voronoi(grid, grid.cell_to_world(cells))
+    part = geodesic_voronoi(grid, grid.cell_to_world(cells), method="dijkstra")
     _, best, labels, unique = oracle(grid.free, cells, grid.resolution)
     finite = np.isfinite(best)
     np.testing.assert_array_equal(np.isfinite(part.distance), finite)
@@ -126,7 +126,7 @@ def test_dijkstra_matches_scipy_on_real_maps(path, n_sites):
 
 def test_empty_square_one_site_is_octile_distance():
     grid = GridMap(np.ones((31, 41), bool), resolution=0.5)
-    part = geodesic_voronoi(grid, grid.cell_to_world([[10, 13]]))
+    part = geodesic_voronoi(grid, grid.cell_to_world([[10, 13]]), method="dijkstra")
     r, c = np.mgrid[0:31, 0:41]
     dr, dc = np.abs(r - 10), np.abs(c - 13)
     octile = (np.maximum(dr, dc) + (math.sqrt(2) - 1) * np.minimum(dr, dc)) * 0.5
@@ -136,7 +136,7 @@ def test_empty_square_one_site_is_octile_distance():
 
 def test_straight_corridor():
     grid = synthetic.corridor(10.0, 0.05, resolution=0.05)   # one row of 200 cells
-    part = geodesic_voronoi(grid, [[0.025, 0.025], [9.975, 0.025]])
+    part = geodesic_voronoi(grid, [[0.025, 0.025], [9.975, 0.025]], method="dijkstra")
     x = np.arange(200)
     np.testing.assert_allclose(part.distance[0], 0.05 * np.minimum(x, 199 - x), rtol=1e-12)
     np.testing.assert_array_equal(part.labels[0], (x >= 100).astype(np.int32))  # 99.5 is the bisector
@@ -146,9 +146,9 @@ def test_straight_corridor():
 def test_exact_tie_goes_to_lowest_index():
     grid = GridMap(np.ones((1, 5), bool), resolution=1.0)
     # cell 2 is exactly 2 steps from both sites; given in either order, index 0 wins it
-    part = geodesic_voronoi(grid, [[0.5, 0.5], [4.5, 0.5]])
+    part = geodesic_voronoi(grid, [[0.5, 0.5], [4.5, 0.5]], method="dijkstra")
     assert part.labels.tolist() == [[0, 0, 0, 1, 1]]
-    part = geodesic_voronoi(grid, [[4.5, 0.5], [0.5, 0.5]])
+    part = geodesic_voronoi(grid, [[4.5, 0.5], [0.5, 0.5]], method="dijkstra")
     assert part.labels.tolist() == [[1, 1, 0, 0, 0]]
 
 
@@ -157,7 +157,7 @@ def test_walls_stop_cells():
     free[:, 4] = False
     free[8, 4] = True  # a door at the bottom
     grid = GridMap(free, resolution=1.0)
-    part = geodesic_voronoi(grid, [[1.5, 7.5], [7.5, 7.5]])   # both near the top
+    part = geodesic_voronoi(grid, [[1.5, 7.5], [7.5, 7.5]], method="dijkstra")   # both near the top
     # straight-line Voronoi would split at column 4; the wall sends each side to its own site
     assert (part.labels[:, :4] == 0).all() and (part.labels[:, 5:] == 1).all()
     # site 0 sits in cell (1, 1), site 1 in cell (1, 7): distances are octile on each side
@@ -166,7 +166,7 @@ def test_walls_stop_cells():
     # alone, site 1 reaches (8, 3) only through the door, which it must enter straight
     # from (8, 5) (the corner rule forbids the diagonal from (7, 5)): 7 rows down with two
     # diagonal steps, then 2 steps west
-    door = geodesic_voronoi(grid, [[7.5, 7.5]])
+    door = geodesic_voronoi(grid, [[7.5, 7.5]], method="dijkstra")
     assert door.distance[8, 3] == pytest.approx(7 + 2 * math.sqrt(2), rel=1e-12)
 
 
@@ -273,7 +273,7 @@ def test_neighbors_match_naive():
     grid = gridcov.load_map(MAPS / "office.yaml")
     rng = np.random.default_rng(1)
     cells = np.argwhere(grid.free)[rng.choice(grid.free_count, 15, replace=False)]
-    part = geodesic_voronoi(grid, grid.cell_to_world(cells))
+    part = geodesic_voronoi(grid, grid.cell_to_world(cells), method="dijkstra")
     lab = part.labels
     pairs = set()
     for a, b in [(lab[:, :-1], lab[:, 1:]), (lab[:-1, :], lab[1:, :])]:
@@ -301,20 +301,20 @@ def walled():
 ])
 def test_bad_sites(walled, sites, message):
     with pytest.raises(SiteError if "sites[" in message else InputError, match=message):
-        geodesic_voronoi(walled, sites)
+        geodesic_voronoi(walled, sites, method="dijkstra")
 
 
 def test_snap_moves_and_says_so(walled):
     with pytest.warns(gridcov.GridcovWarning, match=r"moved 2 site\(s\) to the nearest free cell: 0 -> \(3.5, 4.5\), 1 -> \(9.5, 0.5\)"):
-        part = geodesic_voronoi(walled, [[4.2, 4.7], [30.0, -5.0], [1.5, 1.5]], snap=True)
+        part = geodesic_voronoi(walled, [[4.2, 4.7], [30.0, -5.0], [1.5, 1.5]], snap=True, method="dijkstra")
     assert part.snapped.tolist() == [True, True, False]
     np.testing.assert_allclose(part.sites[2], [1.5, 1.5])
     assert walled.is_free(part.sites).all()
 
 
 def test_two_sites_in_one_cell_is_deterministic(walled):
-    a = geodesic_voronoi(walled, [[1.2, 1.2], [1.7, 1.4], [8.5, 8.5]])
-    b = geodesic_voronoi(walled, [[1.2, 1.2], [1.7, 1.4], [8.5, 8.5]])
+    a = geodesic_voronoi(walled, [[1.2, 1.2], [1.7, 1.4], [8.5, 8.5]], method="dijkstra")
+    b = geodesic_voronoi(walled, [[1.2, 1.2], [1.7, 1.4], [8.5, 8.5]], method="dijkstra")
     np.testing.assert_array_equal(a.labels, b.labels)
     assert a.area[1] == 0 and a.empty_sites.tolist() == [1]
     assert np.isnan(a.centroids[1]).all()
@@ -326,13 +326,13 @@ def test_bad_arguments(walled):
     with pytest.raises(InputError, match="order: expected 1 or 2, got 3"):
         geodesic_voronoi(walled, [[1.5, 1.5]], method="fmm", order=3)
     with pytest.raises(InputError, match="grid: expected a GridMap"):
-        geodesic_voronoi(np.ones((3, 3)), [[1.5, 1.5]])
+        geodesic_voronoi(np.ones((3, 3)), [[1.5, 1.5]], method="dijkstra")
     with pytest.raises(gridcov.DensityError, match="density .shape .2, 2.. must have the same shape"):
-        geodesic_voronoi(walled, [[1.5, 1.5]], density=np.ones((2, 2)))
+        geodesic_voronoi(walled, [[1.5, 1.5]], density=np.ones((2, 2)), method="dijkstra")
 
 
 def test_partition_is_frozen(walled):
-    part = geodesic_voronoi(walled, [[1.5, 1.5]])
+    part = geodesic_voronoi(walled, [[1.5, 1.5]], method="dijkstra")
     with pytest.raises(Exception):
         part.method = "fmm"
     with pytest.raises(ValueError):
@@ -386,10 +386,10 @@ def test_two_core_split_equals_one_core(seed, where, n, share):
     saved = gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS
     try:
         gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS = 0, 1
-        one = geodesic_voronoi(grid, sites)
+        one = geodesic_voronoi(grid, sites, method="dijkstra")
         gridcov.config.THREADS = 2
         with mock.patch.object(halves, "split_keys", wraps=halves.split_keys) as split:
-            two = geodesic_voronoi(grid, sites)
+            two = geodesic_voronoi(grid, sites, method="dijkstra")
         assert split.call_count == 1
     finally:
         gridcov.config.SPLIT_MIN_CELLS, gridcov.config.THREADS = saved
@@ -454,7 +454,7 @@ def test_tie_reached_first_from_the_higher_index(free, cells, turn):
     free, index = turned(free), turned(index)
     cells = np.array([np.argwhere(index == i)[0] for i in flat_cells])
     grid = GridMap(free, resolution=1.0)
-    part = geodesic_voronoi(grid, grid.cell_to_world(cells))
+    part = geodesic_voronoi(grid, grid.cell_to_world(cells), method="dijkstra")
     _, best, labels, _ = oracle(free, cells, 1.0)
     np.testing.assert_allclose(part.distance, best, rtol=1e-12)
     np.testing.assert_array_equal(part.labels, labels)

@@ -128,7 +128,7 @@ def test_dijkstra_partition_invariants(data):
     density = data.draw(densities(grid))
     sites_before, free_before = sites.copy(), grid.free.copy()
     density_before = None if density is None else density.copy()
-    part = geodesic_voronoi(grid, sites, density=density)
+    part = geodesic_voronoi(grid, sites, density=density, method="dijkstra")
     # inputs unmodified
     np.testing.assert_array_equal(sites, sites_before)
     np.testing.assert_array_equal(grid.free, free_before)

@@ -32,7 +32,8 @@ def test_dijkstra_limited_matches_scipy(case, r, per_site):
     grid = GridMap(free, resolution=0.1, origin=(2.0, -1.0))
     n = len(cells)
     radius = np.linspace(r, 2 * r, n) if per_site else np.full(n, r)
-    part = geodesic_voronoi(grid, sites_world(grid, cells, offsets), radius=radius if per_site else r)
+    part = geodesic_voronoi(grid, sites_world(grid, cells, offsets), radius=radius if per_site else r,
+                            method="dijkstra")
     dist, labels, edge = cut_oracle(free, cells, 0.1, radius)
     sure = ~edge
     np.testing.assert_array_equal(part.labels[sure], labels[sure])
@@ -203,7 +204,7 @@ def test_a_lone_robot_covers_its_own_ball_and_stays(speed):
     others = gridcov.start_positions(grid, 6, "random", seed=1) * 0.3 + [8.0, 8.0]
     start = np.vstack([lone, others])
     r = 1.21      # off the grid's distances: no cell lies on the ball's edge
-    run = gridcov.lloyd(grid, start, radius=r, iterations=60, max_speed=speed)
+    run = gridcov.lloyd(grid, start, radius=r, iterations=60, max_speed=speed, method="dijkstra")
     assert run.converged
     assert (run.moved[:, 0] == 0).all()
     np.testing.assert_array_equal(run.positions[:, 0], np.broadcast_to(lone, (run.steps + 1, 2)))

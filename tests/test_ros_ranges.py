@@ -23,17 +23,17 @@ def test_the_law_passes_radius_and_objective_to_the_controller():
     np.testing.assert_array_equal(got.goals, team.goals())
     assert got.partition.radius.tolist() == [1.2] * 8 and got.cost == team.partition.cost
     sensing = gridcov.Sensing(1.0, "none")
-    law = CoverageLaw(sensing=sensing, extra={"objective": "detection"})
+    law = CoverageLaw(method="dijkstra", sensing=sensing, extra={"objective": "detection"})
     spreading = law.evaluate(grid, None, pos)
-    np.testing.assert_array_equal(spreading.goals, gridcov.Coverage(grid, pos).goals())
-    ascent = gridcov.Coverage(grid, pos, sensing=sensing, objective="detection")
+    np.testing.assert_array_equal(spreading.goals, gridcov.Coverage(grid, pos, method="dijkstra").goals())
+    ascent = gridcov.Coverage(grid, pos, sensing=sensing, objective="detection", method="dijkstra")
     ascent.next_stage()
     np.testing.assert_array_equal(law.evaluate(grid, None, pos, ascending=True).goals, ascent.goals())
 
 
 @pytest.mark.parametrize("args,message", [
     (["--radius", "-1"], "Invalid value for '--radius': expected a number > 0 in metres, got -1.0"),
-    (["--objective", "detection"], "--objective detection needs --sensing-radius, Dijkstra cells and no --radius"),
+    (["--objective", "detection"], "--objective detection needs --sensing-radius, --method dijkstra and no --radius"),
     (["--objective", "detection", "--sensing-radius", "1", "--radius", "2"], "and no --radius"),
     (["--objective", "best"], "Invalid value for '--objective'"),
 ])

@@ -174,8 +174,8 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
     method = choice(method, "method", DISTRIBUTED_METHODS)
     if method == "anyangle" and site_radius is not None:
-        raise InputError(f'radius: range-limited distributed cells are Dijkstra\'s; with method="anyangle" leave '
-                         f'radius out, got {describe(radius)}')
+        raise InputError(f'radius: range-limited distributed cells are Dijkstra\'s; pass method="dijkstra" '
+                         f'or leave radius out with method="anyangle", got {describe(radius)}')
     objective = check_objective(objective, sensing, method, radius)
     medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
                     keep_log=record)

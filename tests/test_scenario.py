@@ -22,7 +22,7 @@ def write(tmp_path, text, name="s.toml"):
 def test_defaults_for_a_bare_map():
     s = Scenario.for_map(ROOT / "maps" / "office.yaml")
     assert (s.robots.count, s.robots.start, s.robots.seed) == (16, "random", 0)
-    assert (s.motion.method, s.motion.centroid, s.motion.max_speed, s.motion.dt) == ("dijkstra", "projected", 1.0, 1.0)
+    assert (s.motion.method, s.motion.centroid, s.motion.max_speed, s.motion.dt) == ("anyangle", "projected", 1.0, 1.0)
     assert (s.motion.iterations, s.motion.tol, s.motion.patience) == (300, None, 3)   # tol None: 0.2 of a cell
     assert s.density.kind == "uniform" and s.sensing is None
     assert s.map.largest_component is True and s.map.unknown == "obstacle"
@@ -41,7 +41,7 @@ def test_paper_example_is_the_papers_experiment():
     s = load_scenario(EXAMPLES / "paper_experiment.toml")
     assert s.map.path == (ROOT / "maps" / "paper_square.yaml").resolve()
     assert (s.robots.count, s.robots.start, s.motion.max_speed, s.motion.dt, s.motion.method) == \
-        (20, "corner", 1.0, 1.0, "fmm")
+        (20, "corner", 1.0, 1.0, "anyangle")
     assert s.output.snapshots == (3.0, 6.0, 15.0, 30.0)
 
 

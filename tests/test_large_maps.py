@@ -140,7 +140,7 @@ def test_budget_refuses_before_allocating():
         gridcov.config.MEMORY_BUDGET = 50 * 2 ** 20
         def attempt():
             try:
-                gridcov.geodesic_voronoi(grid, [[1.0, 1.0]])
+                gridcov.geodesic_voronoi(grid, [[1.0, 1.0]], method="dijkstra")
             except gridcov.MemoryLimitError as exc:
                 return str(exc)
         peak, message = peak_growth(attempt)
@@ -196,8 +196,8 @@ def test_estimate_counts_what_is_already_made(monkeypatch):
     assert _memory.partition_bytes(grid, "dijkstra", lambda x, y: x, False) >= 300 * 200 * 32
     monkeypatch.setattr(gridcov.config, "MEMORY_BUDGET", fresh - 1)
     with pytest.raises(MemoryLimitError):
-        gridcov.geodesic_voronoi(grid, [[1.0, 1.0]], density=raw)
-    gridcov.geodesic_voronoi(grid, [[1.0, 1.0]], density=phi)  # fits: nothing to make
+        gridcov.geodesic_voronoi(grid, [[1.0, 1.0]], density=raw, method="dijkstra")
+    gridcov.geodesic_voronoi(grid, [[1.0, 1.0]], density=phi, method="dijkstra")  # fits: nothing to make
     assert issubclass(MemoryLimitError, MemoryError) and issubclass(MemoryLimitError, gridcov.GridcovError)
 
 

@@ -60,8 +60,7 @@ import numpy as np
 
 from .._kernels import dijkstra, reduce
 from .._kernels.common import SQRT2, padded_state
-from .. import windows
-from ..choices import DEFAULT_METHOD
+from .. import choices, windows
 from ..detection import decide, propose
 from ..motion import geodesic_gradient, project_goals, walk
 from ..partition import cell_moments, centroids_from_moments, grow_cells
@@ -78,7 +77,7 @@ class AgentSettings:
     dt: float = 1.0
     timeout: int = 3            # a neighbour whose news is older than this many steps is forgotten
     min_margin: int = 8         # cells of window around the previous cell, at least
-    method: str = DEFAULT_METHOD    # "anyangle": exact cells, certified in anyangle_window
+    method: str = choices.DEFAULT_METHOD    # "anyangle": exact cells, certified in anyangle_window
     hops: int | None = 1        # radio hops a position may travel (None: no limit)
     relay_rounds: int = 1       # radio rounds of the position phase
     objective: str = "locational"

@@ -50,7 +50,7 @@ def test_the_run_is_the_librarys_run(finished):
     scenario, result = finished
     grid = gridcov.load_map(scenario.map.path).largest_component()
     start = gridcov.start_positions(grid, 5, "random", seed=3)
-    expected = gridcov.lloyd(grid, start, iterations=25, max_speed=1.0, dt=1.0, tol=0.01, method="anyangle")   # the scenario default
+    expected = gridcov.lloyd(grid, start, iterations=25, max_speed=1.0, dt=1.0, tol=gridcov.stepping.TOL_CELLS * grid.resolution)   # the scenario defaults
     run = result.coverage
     np.testing.assert_array_equal(run.positions, expected.positions)
     np.testing.assert_array_equal(run.costs, expected.costs)

@@ -55,7 +55,7 @@ def draw_weights(data, n, kind):
 def test_dijkstra_weighted_cells_equal_the_brute_force_argmin(data, kind):
     grid, sites, site_cells = data.draw(worlds(max_side=16, max_sites=7))
     weights = draw_weights(data, len(sites), kind) * grid.resolution ** (2 if kind == "power" else 0)
-    part = geodesic_voronoi(grid, sites, weights=weights, kind=kind)
+    part = geodesic_voronoi(grid, sites, weights=weights, kind=kind, method="dijkstra")
     fields = site_fields(grid, site_cells)
     labels, ambiguous = oracle(fields, weights, kind)
     clear = ~ambiguous
@@ -88,7 +88,7 @@ def test_on_a_building_map(kind):
     sites = gridcov.start_positions(grid, 10, seed=4)
     rng = np.random.default_rng(7)
     weights = rng.uniform(0.0, 6.0, 10) if kind == "power" else rng.uniform(0.5, 2.0, 10)
-    part = geodesic_voronoi(grid, sites, weights=weights, kind=kind)
+    part = geodesic_voronoi(grid, sites, weights=weights, kind=kind, method="dijkstra")
     labels, ambiguous = oracle(site_fields(grid, part.site_cells), weights, kind)
     assert (part.labels[~ambiguous] == labels[~ambiguous]).all()
     assert np.array_equal(part.weights, weights) and part.kind == kind
@@ -105,7 +105,7 @@ def test_cells_that_a_front_blocked_by_the_first_arrival_would_get_wrong():
     columns = np.arange(60)
     for kind, weights, zero in (("power", [400.0, 0.0], columns <= 22),
                                 ("multiplicative", [2.0, 1.0], (columns <= 14) | (columns >= 38))):
-        part = geodesic_voronoi(grid, sites, weights=weights, kind=kind)
+        part = geodesic_voronoi(grid, sites, weights=weights, kind=kind, method="dijkstra")
         np.testing.assert_array_equal(part.labels[1], np.where(zero, 0, 1))
         np.testing.assert_array_equal(part.distance[1], np.abs(columns - np.where(zero, 2, 20)))
         labels, _ = oracle(site_fields(grid, part.site_cells), weights, kind)
@@ -120,7 +120,7 @@ def test_a_power_front_goes_on_through_a_stronger_sites_cell_that_is_farther():
     grid = GridMap(np.ones((3, 80), bool), 1.0)
     sites = grid.cell_to_world([[1, 2], [1, 20], [1, 40]])
     weights = [900.0, 500.0, 0.0]
-    part = geodesic_voronoi(grid, sites, weights=weights)
+    part = geodesic_voronoi(grid, sites, weights=weights, method="dijkstra")
     columns = np.arange(80)
     np.testing.assert_array_equal(part.labels[1], np.select([columns <= 22, columns <= 42], [0, 1], 2))
     labels, _ = oracle(site_fields(grid, part.site_cells), weights, "power")
@@ -130,7 +130,7 @@ def test_a_power_front_goes_on_through_a_stronger_sites_cell_that_is_farther():
 def test_a_site_can_lose_its_own_cell():
     grid = GridMap(np.ones((8, 8), bool), 1.0)
     sites = grid.cell_to_world([[4, 3], [4, 4]])
-    part = geodesic_voronoi(grid, sites, weights=[0.0, 100.0])
+    part = geodesic_voronoi(grid, sites, weights=[0.0, 100.0], method="dijkstra")
     assert (part.labels[grid.free] == 1).all() and part.area[0] == 0
     assert np.isnan(part.centroids[0]).all()
 
@@ -141,14 +141,14 @@ def test_first_waypoints_are_the_owners_own(data, kind):
     """A cell's first waypoint is the one a lone-site partition of its owner gives it."""
     grid, sites, _ = data.draw(worlds(max_side=12, max_sites=5))
     weights = draw_weights(data, len(sites), kind)
-    part = geodesic_voronoi(grid, sites, weights=weights, kind=kind, first_waypoints=True)
+    part = geodesic_voronoi(grid, sites, weights=weights, kind=kind, first_waypoints=True, method="dijkstra")
     if part.weights is None:
         return
     for i in range(len(sites)):
         mine = part.labels == i
         if not mine.any():
             continue
-        alone = geodesic_voronoi(grid, sites[i:i + 1], first_waypoints=True)
+        alone = geodesic_voronoi(grid, sites[i:i + 1], first_waypoints=True, method="dijkstra")
         ours = part.flat_first_waypoint.reshape(2, *[s + 2 for s in grid.shape])[:, 1:-1, 1:-1]
         theirs = alone.flat_first_waypoint.reshape(2, *[s + 2 for s in grid.shape])[:, 1:-1, 1:-1]
         np.testing.assert_array_equal(ours[:, mine], theirs[:, mine])
@@ -210,7 +210,7 @@ def test_bad_weights_are_answered_in_one_line(weights, kind, message):
     grid = GridMap(np.ones((6, 6), bool), 1.0)
     sites = grid.cell_to_world([[1, 1], [4, 4], [1, 4]])
     with pytest.raises(InputError, match=message) as info:
-        geodesic_voronoi(grid, sites, weights=weights, kind=kind)
+        geodesic_voronoi(grid, sites, weights=weights, kind=kind, method="dijkstra")
     assert "\n" not in str(info.value)
 
 
@@ -219,7 +219,7 @@ def test_weights_are_not_modified_and_power_weights_may_be_negative():
     sites = grid.cell_to_world([[1, 1], [4, 4]])
     weights = np.array([-3.0, 2.0])
     weights.setflags(write=False)
-    part = geodesic_voronoi(grid, sites, weights=weights)
+    part = geodesic_voronoi(grid, sites, weights=weights, method="dijkstra")
     assert part.weights is not weights and np.array_equal(part.weights, [-3.0, 2.0])
     assert part.area[1] > part.area[0]
 

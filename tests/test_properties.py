@@ -163,7 +163,7 @@ def test_dijkstra_partition_invariants(data):
     phi = part.density
     assert part.mass.sum() == pytest.approx(phi[reachable].sum() * grid.cell_area, rel=1e-9)
     # the same call again gives the same bits
-    assert_same_partition(part, geodesic_voronoi(grid, sites, density=density))
+    assert_same_partition(part, geodesic_voronoi(grid, sites, density=density, method="dijkstra"))
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])

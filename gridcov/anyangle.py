@@ -13,6 +13,7 @@ from ._kernels import anyangle, anyangle_grid as grid_pass, anyangle_queue as qu
 from ._kernels.anyangle_grid import (B_FIELDS, B_KEY, B_ROW, BUCKET_WIDTH, FINAL, MARGIN, N_SLOTS, N_STATS, PROBE,
                                      REACHED)
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
+from .sites import EDGE_CELLS
 
 # Working memory, in bytes (see gridcov._memory): per padded cell during the flood the
 # distance (float64), pivot and newest bundle (int32 each) and flags (uint8), then the
@@ -221,9 +222,27 @@ class Solution:
 
 def site_vertices(grid, pts: np.ndarray):
     """(rows, cols) of world points in the kernel's vertex coordinates: cell (r, c) spans
-    [r, r + 1] x [c, c + 1]."""
-    return (grid.shape[0] - (pts[:, 1] - grid.origin[1]) / grid.resolution,
-            (pts[:, 0] - grid.origin[0]) / grid.resolution)
+    [r, r + 1] x [c, c + 1].
+
+    A site on a free cell's edge is in free space (:func:`gridcov.sites.prepare_sites`,
+    within ``EDGE_CELLS`` of round-off), but the division here can leave it a hair inside
+    the occupied cell across the edge, from where the flood reaches no cell at all (a
+    robot that walked an exact path along a wall then covered nothing). Such a coordinate
+    is put on the edge itself; a site inside a free cell keeps its bits."""
+    h, w = grid.shape
+    rows = h - (pts[:, 1] - grid.origin[1]) / grid.resolution
+    cols = (pts[:, 0] - grid.origin[0]) / grid.resolution
+    r = np.floor(rows).astype(np.int64)
+    c = np.floor(cols).astype(np.int64)
+    inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    occupied = ~inside
+    occupied[inside] = ~grid.free[r[inside], c[inside]]
+    if occupied.any():
+        rows, cols = rows.copy(), cols.copy()
+        for axis in (rows, cols):
+            near = occupied & (np.abs(axis - np.round(axis)) <= EDGE_CELLS)
+            axis[near] = np.round(axis[near])
+    return rows, cols
 
 
 def run(grid, pts: np.ndarray, want_waypoints: bool, stats: np.ndarray | None = None,

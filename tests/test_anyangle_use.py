@@ -67,6 +67,24 @@ def test_robots_walk_the_exact_shortest_paths():
                 assert polyline_length(path) + rest == pytest.approx(exact, rel=1e-9, abs=1e-9)
 
 
+def test_a_robot_a_hair_inside_a_walls_edge_covers_its_cell():
+    """A robot that walked an exact path along a wall stops on the wall's edge up to
+    round-off: here (office map, a balanced team's step 1) one ulp of y inside the wall
+    cell above. The site is taken as on the free cell's edge, and its flood must start
+    there: it once reached no cell, so the robot covered nothing and never moved again."""
+    office = synthetic.office(resolution=0.1)
+    hair = np.array([[10.096342908159615, float.fromhex("0x1.9333333333334p+2")]])   # y one ulp above 6.3
+    free_side = np.array([[10.096342908159615, 6.3 - 1e-9]])
+    assert not office.free[tuple(office.world_to_cell(hair)[0])]
+    part = gridcov.geodesic_voronoi(office, hair, method="anyangle")
+    assert office.free[tuple(part.site_cells[0])] and np.array_equal(part.sites, hair)     # not moved
+    assert np.isfinite(part.distance).sum() == office.free.sum()
+    np.testing.assert_allclose(part.distance, gridcov.geodesic_voronoi(office, free_side, method="anyangle").distance,
+                               rtol=0, atol=1e-8)
+    team = np.vstack([hair, [[3.0, 3.0], [15.0, 9.0]]])
+    assert (gridcov.geodesic_voronoi(office, team, method="anyangle").mass > 0).all()
+
+
 def test_incremental_falls_back_to_fresh_partitions():
     grid = walled_room()
     start = gridcov.start_positions(grid, 5, "random", seed=2)

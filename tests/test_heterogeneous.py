@@ -91,11 +91,13 @@ def test_the_rule_balances_robots_that_stand_still(office, kind):
     assert balancer.partitions < 25
 
 
-def test_balancing_brings_every_share_within_one_percent(office):
+@pytest.mark.parametrize("method", ["dijkstra", "anyangle"])
+def test_balancing_brings_every_share_within_one_percent(office, method):
     start = gridcov.start_positions(office, 9, seed=3)
     speeds = np.array([1.0, 2.0, 1.5] * 3)
-    # Dijkstra named: with anyangle power cells this run did not settle in 150 steps (H rose)
-    run = lloyd(office, start, max_speed=speeds, capacity="speed", iterations=150, method="dijkstra")
+    # on any-angle cells this run once rose from H 4084 to 9941 and never settled: robot 5
+    # stopped a hair inside a wall's edge and its flood reached no cell
+    run = lloyd(office, start, max_speed=speeds, capacity="speed", iterations=150, method=method)
     assert run.converged and run.balanced_step is not None
     assert run.balanced_step <= run.converged_step + 3   # settled means balanced too
     np.testing.assert_allclose(run.targets, speeds / speeds.sum())

@@ -27,7 +27,7 @@ from ._kernels import common, dijkstra, fmm, fmm_split, keyed, reduce
 from ._memory import check_partition_memory
 from ._parallel import map_chunks, map_tasks, row_chunks, worker_count
 from ._validate import choice, flag, int_choice, radii, readonly
-from .choices import METHODS
+from .choices import DEFAULT_METHOD, METHODS
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
@@ -273,7 +273,7 @@ class Partition:
         return partition_png(self)
 
 
-def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=None,
+def geodesic_voronoi(grid: GridMap, sites, *, method: str = DEFAULT_METHOD, density=None,
                      snap: bool = False, order: int = 2, first_waypoints: bool = False,
                      weights=None, kind: str = "power", radius=None) -> Partition:
     """The geodesic Voronoi partition of ``grid``'s free space by ``sites``.
@@ -288,7 +288,8 @@ def geodesic_voronoi(grid: GridMap, sites, *, method: str = "dijkstra", density=
         cutting (edges 1 and sqrt(2) cells). ``"fmm"``: fast marching, an approximation
         of the Euclidean length of the shortest free path, each site seeded with exact
         distances within ``config.FMM_SEED_RADIUS`` cells. ``"anyangle"``: that length
-        exactly, from each site to each cell's centre (see :mod:`gridcov.anyangle`).
+        exactly, from each site to each cell's centre (see :mod:`gridcov.anyangle`); the
+        default (``gridcov.choices.DEFAULT_METHOD``).
     density : array_like or callable, optional
         Information density for the masses (uniform, 1 per m^2, by default).
     snap : bool

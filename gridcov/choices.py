@@ -49,5 +49,18 @@ def stop_words(reason: str, steps: int, *, converged_step=None, cycle=None, limi
         return f"stopped after {steps} steps"
     return f"stopped at the step limit {steps}"
 
-__all__ = ["METHODS", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS", "OBJECTIVES", "STOP_REASONS",
+
+def method_for(method, objective="locational", distributed_radius=None):
+    """The method a run uses: ``method`` as named, or where it is None the default, which
+    is "dijkstra" for what exists on Dijkstra cells only (the detection objective, and
+    range-limited cells of the distributed controller; naming another method for them is
+    an error) and :data:`DEFAULT_METHOD` otherwise."""
+    if method is not None:
+        return method
+    if objective == "detection" or distributed_radius is not None:
+        return "dijkstra"
+    return DEFAULT_METHOD
+
+
+__all__ = ["DEFAULT_METHOD", "method_for", "METHODS", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS", "OBJECTIVES", "STOP_REASONS",
            "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES", "COVERAGE_OBJECTIVES"]

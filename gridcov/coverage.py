@@ -34,7 +34,7 @@ import numpy as np
 from ._kernels.common import padded_state
 from ._validate import choice, finite_real, positive_int, positive_number, radii, radius_setting, readonly
 from .balance import DEFAULT_ITERATIONS, DEFAULT_TOL, Balancer, check_capacity, check_speeds
-from .choices import CENTROID_LAWS, DEFAULT_METHOD, FEEDFORWARDS, METHODS, START_MODES
+from .choices import CENTROID_LAWS, FEEDFORWARDS, METHODS, START_MODES, method_for
 from .density import as_density
 from .errors import InputError, describe
 from .grid import GridMap
@@ -72,7 +72,7 @@ class Coverage:
         return (f"Coverage({len(self._positions)} robots, map {h}x{w}, at step {self.index}; "
                 f"method={self.method!r}, centroid={self.centroid!r}, max_speed {speed}, dt {self.dt:g} s)")
 
-    def __init__(self, grid: GridMap, start, *, density=None, method: str = DEFAULT_METHOD,
+    def __init__(self, grid: GridMap, start, *, density=None, method: str | None = None,
                  centroid: str = "projected", max_speed=None, dt: float = 1.0,
                  tol: float | None = None, patience: int = 3, sensing: Sensing | None = None,
                  order: int = 2, incremental: bool = True, weights=None, kind: str = "power",
@@ -83,7 +83,7 @@ class Coverage:
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
         self.grid = grid
-        self.method = choice(method, "method", METHODS)
+        self.method = choice(method_for(method, objective), "method", METHODS)
         self.centroid = choice(centroid, "centroid", CENTROID_LAWS)
         self.dt = positive_number(dt, "dt")
         self.tol = stop_tolerance(tol, grid.resolution)
@@ -345,7 +345,7 @@ class Coverage:
         return out
 
 
-def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str = DEFAULT_METHOD,
+def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: str | None = None,
           centroid: str = "projected", max_speed: float | None = None, dt: float = 1.0,
           tol: float | None = None, patience: int = 3, sensing: Sensing | None = None,
           robots: int | None = None, seed=0, order: int = 2, incremental: bool = True, weights=None,
@@ -367,9 +367,11 @@ def lloyd(grid: GridMap, start, *, density=None, iterations: int = 200, method: 
         times, Gaussians moving along paths), taken at each step's time.
     iterations : int
         The most steps to take.
-    method : {"dijkstra", "fmm", "anyangle"}
+    method : {"dijkstra", "fmm", "anyangle"}, optional
         How cells and distances are computed (see :func:`gridcov.geodesic_voronoi`);
-        with "anyangle" robots also walk the exact shortest paths to their goals.
+        with "anyangle" robots also walk the exact shortest paths to their goals. None:
+        ``gridcov.choices.DEFAULT_METHOD`` ("anyangle"), or "dijkstra" with
+        ``objective="detection"``, which runs on Dijkstra cells only.
     centroid : {"projected", "geodesic"}
         ``"projected"``: the mass centroid, moved to the nearest cell of the robot's own
         cell when it lies elsewhere. ``"geodesic"``: a step along the density- and

@@ -60,8 +60,8 @@ def check_objective(objective, sensing, method: str, radius) -> str:
             raise InputError('sensing: objective="detection" needs a sensing model, gridcov.Sensing(radius, '
                              'falloff); got None')
         if method != "dijkstra":
-            raise InputError(f'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra", '
-                             f'got {describe(method)}')
+            raise InputError(f'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra" '
+                             f'or leave method out, got {describe(method)}')
         if radius is not None:
             raise InputError(f'radius: objective="detection" limits cells to the sensing radius itself; '
                              f'leave radius out, got {describe(radius)}')

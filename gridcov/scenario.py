@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .choices import DEFAULT_METHOD, CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, \
+from .choices import DEFAULT_METHOD, method_for, CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, \
     PATH_MODES
 from .errors import describe
 from .scenario_checks import (UNLIMITED, Expected, Nested, ScenarioError, boolean, covariance, increasing_times,
@@ -217,6 +217,9 @@ class Scenario:
             robots["count"] = total
         if isinstance(robots.get("start"), tuple) and "count" not in robots:
             robots["count"] = len(robots["start"])
+        motion = sections.get("motion", {})
+        if "method" not in motion and motion.get("objective") == "detection":
+            motion["method"] = method_for(None, "detection")      # the detection objective's cells
         built = {name: SCHEMA[name][0](**values) for name, values in sections.items()}
         scenario = cls(**built, **top)
         scenario._check_together(source)
@@ -233,8 +236,13 @@ class Scenario:
     def with_overrides(self, overrides: dict, *, source: str = "command line",
                        base_dir=None) -> "Scenario":
         """A new scenario with ``{"section.key": value}`` replaced, checked as in a file.
-        ``None`` values are skipped (an option that was not given)."""
+        ``None`` values are skipped (an option that was not given). An objective of
+        "detection" given without a method takes Dijkstra cells, as in a file, unless the
+        scenario's method is other than the default."""
         data = self.to_dict()
+        if overrides.get("motion.objective") == "detection" and overrides.get("motion.method") is None \
+                and data.get("motion", {}).get("method") == DEFAULT_METHOD:
+            del data["motion"]["method"]
         for dotted, value in overrides.items():
             if value is None:
                 continue
@@ -287,8 +295,8 @@ class Scenario:
         m = self.motion
         if m.objective == "detection" and (self.sensing is None or m.method != "dijkstra" or r.radius
                                            or r.cells != "plain" or r.balance):
-            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], method = "dijkstra", '
-                                f'plain cells and no radius')
+            raise ScenarioError(f'{source}: [motion] objective: "detection" needs [sensing], method = "dijkstra" '
+                                f'(or no method), plain cells and no radius')
         if isinstance(r.radius, tuple) and len(r.radius) != r.count:
             raise ScenarioError(f"{source}: [robots] radius: expected one radius per robot ({r.count}), "
                                 f"got {len(r.radius)}")

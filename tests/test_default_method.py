@@ -15,7 +15,7 @@ from gridcov.cli.ros import ros as ros_command
 from gridcov.distributed import AgentSettings
 from gridcov.ros.controller import CoverageLaw
 from gridcov.ros.settings import NodeSettings
-from gridcov.scenario import MotionSpec, Scenario
+from gridcov.scenario import MotionSpec, Scenario, ScenarioError
 
 from naive import anyangle_oracle, motion_graph
 
@@ -24,19 +24,30 @@ def test_the_default_is_anyangle():
     assert choices.DEFAULT_METHOD == "anyangle"
 
 
-@pytest.mark.parametrize("func", [gridcov.lloyd, gridcov.Coverage, gridcov.geodesic_voronoi, gridcov.deploy,
-                                  plan_deployment, gridcov.assign_goals, shortest_path,
-                                  distributed.run])
+@pytest.mark.parametrize("func", [gridcov.geodesic_voronoi, gridcov.deploy, plan_deployment, gridcov.assign_goals,
+                                  shortest_path])
 def test_library_entry_points_default_to_anyangle(func):
     assert inspect.signature(func).parameters["method"].default == "anyangle"
+
+
+@pytest.mark.parametrize("func", [gridcov.lloyd, gridcov.Coverage, distributed.run])
+def test_runs_with_dijkstra_only_options_leave_the_method_to_them(func):
+    """The runs that take the detection objective (or distributed range-limited cells),
+    which exist on Dijkstra cells only: method=None, the default for everything else."""
+    assert inspect.signature(func).parameters["method"].default is None
+    assert choices.method_for(None) == "anyangle"
+    assert choices.method_for(None, "detection") == "dijkstra"
+    assert choices.method_for(None, distributed_radius=[1.0, 2.0]) == "dijkstra"
+    assert choices.method_for("fmm", "detection") == "fmm"       # named: as named (and refused later)
 
 
 def test_scenario_cli_and_ros_default_to_anyangle():
     assert MotionSpec().method == "anyangle"
     assert Scenario.for_map("maps/office.yaml").motion.method == "anyangle"
-    for command in (partition_command, ros_command):
-        (option,) = [p for p in command.params if p.name == "method"]
-        assert option.default == "anyangle", command.name
+    (option,) = [p for p in partition_command.params if p.name == "method"]
+    assert option.default == "anyangle"
+    (option,) = [p for p in ros_command.params if p.name == "method"]
+    assert option.default is None           # resolved with --objective (see test_detection)
     assert CoverageLaw().method == "anyangle"
     assert AgentSettings.__dataclass_fields__["method"].default == "anyangle"     # gridcov ros agent
     assert NodeSettings.__dataclass_fields__["method"].default == "anyangle"
@@ -80,9 +91,72 @@ def test_named_dijkstra_still_runs_the_grid_metric(walled):
     assert not np.array_equal(default.partition.distance, run.partition.distance)
 
 
-def test_detection_names_dijkstra_in_its_error(walled):
-    with pytest.raises(gridcov.InputError, match='pass method="dijkstra"'):
-        gridcov.lloyd(walled, START, objective="detection", sensing=gridcov.Sensing(1.0))
+def test_detection_without_a_method_runs_on_dijkstra_cells(walled):
+    """The detection objective exists on Dijkstra cells only: left to the default, a run
+    takes them (centralized and distributed alike) instead of failing."""
+    kw = dict(objective="detection", sensing=gridcov.Sensing(0.5, "none"), max_speed=0.3, iterations=30)
+    named = gridcov.lloyd(walled, START, method="dijkstra", **kw)
+    run = gridcov.lloyd(walled, START, **kw)
+    assert run.settings["method"] == "dijkstra" and run.partition.method == "dijkstra"
+    assert np.array_equal(run.positions, named.positions) and np.array_equal(run.detection, named.detection)
+    assert run.stage_steps == named.stage_steps and len(run.stage_steps) == 1     # it did ascend
+    team = distributed.run(walled, START, **kw)
+    assert team.settings["method"] == "dijkstra"
+    np.testing.assert_array_equal(team.positions, named.positions)
+
+
+def test_distributed_range_limited_cells_without_a_method_are_dijkstras(walled):
+    kw = dict(radius=0.6, max_speed=0.3, iterations=12)
+    team = distributed.run(walled, START, **kw)
+    assert team.settings["method"] == "dijkstra"
+    named = distributed.run(walled, START, method="dijkstra", **kw)
+    np.testing.assert_array_equal(team.positions, named.positions)
+    assert gridcov.lloyd(walled, START, **kw).settings["method"] == "anyangle"   # centralized: exact cut cells
+
+
+@pytest.mark.parametrize("run, kwargs, text", [
+    (gridcov.lloyd, dict(objective="detection", sensing=gridcov.Sensing(1.0)),
+     'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra" or leave method out, '
+     'got \'anyangle\''),
+    (distributed.run, dict(objective="detection", sensing=gridcov.Sensing(1.0)),
+     'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra" or leave method out, '
+     'got \'anyangle\''),
+    (distributed.run, dict(radius=1.0),
+     'method: range-limited distributed cells (radius=) are Dijkstra\'s; pass method="dijkstra" or leave method '
+     'out, got \'anyangle\''),
+])
+def test_anyangle_named_for_a_dijkstra_only_option_is_one_line(walled, run, kwargs, text):
+    with pytest.raises(gridcov.InputError) as caught:
+        run(walled, START, method="anyangle", **kwargs)
+    assert str(caught.value) == text
+
+
+def test_scenarios_and_the_cli_give_detection_dijkstra_cells(tmp_path, capsys):
+    from conftest import run_cli
+
+    sensing = {"radius": 0.5, "falloff": "none"}
+    s = Scenario.for_map("maps/u_passage.yaml", motion={"objective": "detection"}, sensing=sensing)
+    assert s.motion.method == "dijkstra"
+    assert Scenario.from_dict(s.to_dict()) == s
+    plain = Scenario.for_map("maps/u_passage.yaml", sensing=sensing)
+    assert plain.motion.method == "anyangle"
+    assert plain.with_overrides({"motion.objective": "detection"}).motion.method == "dijkstra"
+    with pytest.raises(ScenarioError):         # a method named is kept, and refused
+        plain.with_overrides({"motion.method": "fmm"}).with_overrides({"motion.objective": "detection"})
+    with pytest.raises(ScenarioError, match=r'method = "dijkstra" \(or no method\)'):
+        Scenario.for_map("maps/u_passage.yaml", motion={"objective": "detection", "method": "anyangle"},
+                         sensing=sensing)
+    status, captured = run_cli(["run", "maps/u_passage.yaml", "--robots", 3, "--iterations", 8, "--objective",
+                                "detection", "--sensing-radius", 0.5, "--out", tmp_path / "run", "--quiet"], capsys)
+    assert status == 0, captured.err
+    import json
+
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["scenario"]["motion"]["method"] == "dijkstra"
+    status, captured = run_cli(["ros", "--robots", "a,b", "--objective", "detection", "--sensing-radius", 1,
+                                "--method", "anyangle"], capsys)
+    assert status == 2
+    assert "--objective detection needs --sensing-radius, --method dijkstra (or no --method)" in captured.err
 
 
 def test_an_anyangle_site_on_an_obstacle_edge_is_in_free_space(walled):

@@ -190,7 +190,8 @@ def test_short_range_warns_for_the_ascent():
     (dict(objective="detection"), 'sensing: objective="detection" needs a sensing model, gridcov.Sensing(radius, '
                                   'falloff); got None'),
     (dict(objective="detection", sensing=Sensing(1.0), method="fmm"),
-     'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra", got \'fmm\''),
+     'method: objective="detection" runs on Dijkstra cells; pass method="dijkstra" or leave method out, '
+     'got \'fmm\''),
     (dict(objective="detection", sensing=Sensing(1.0), radius=2.0, method="dijkstra"),
      'radius: objective="detection" limits cells to the sensing radius itself; leave radius out, got 2.0'),
 ])

@@ -8,7 +8,7 @@ import math
 import click
 from click.core import ParameterSource
 
-from ..choices import DEFAULT_METHOD, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, METHODS
+from ..choices import CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, METHODS, method_for
 
 
 def _sensing(radius, falloff, scale):
@@ -31,7 +31,8 @@ def _law_extra(radius, objective, sensing_radius, method) -> dict:
         extra["radius"] = radius
     if objective == "detection":
         if sensing_radius is None or method != "dijkstra" or radius is not None:
-            raise click.UsageError("--objective detection needs --sensing-radius, --method dijkstra and no --radius")
+            raise click.UsageError("--objective detection needs --sensing-radius, --method dijkstra (or no --method) "
+                                   "and no --radius")
         extra["objective"] = objective
     return extra
 
@@ -40,8 +41,9 @@ def law_options(func):
     """The controller options shared with ``gridcov run`` (method, centroid law) and the
     sensing model of a scenario's [sensing] section."""
     options = [
-        click.option("--method", type=click.Choice(METHODS), default=DEFAULT_METHOD, show_default=True,
-                     help="Geodesic distances: exact any-angle (the true geodesic), exact grid Dijkstra, or fast marching."),
+        click.option("--method", type=click.Choice(METHODS), default=None,
+                     help="Geodesic distances: exact any-angle (default: the true geodesic), exact grid Dijkstra "
+                          "(the default with --objective detection, which runs on it only), or fast marching."),
         click.option("--centroid", type=click.Choice(CENTROID_LAWS), default="projected", show_default=True,
                      help="Goal law."),
         click.option("--sensing-radius", type=float, default=None, metavar="M",
@@ -118,6 +120,7 @@ def ros(ctx, robots, map_path, map_topic, pose_topic, pose_type, goal_topic, fra
         return
     if robots is None:
         raise click.UsageError("Missing option '--robots' (robot namespaces, e.g. robot_0,robot_1)")
+    method = method_for(method, objective)
     extra = _law_extra(radius, objective, sensing_radius, method)
     from ..ros import require_ros
 

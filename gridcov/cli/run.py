@@ -72,7 +72,8 @@ def _starts(ctx, param, value):
 @click.option("--seed", type=int, callback=checked("robots", "seed"), help="Seed of the random start (default 0).")
 @click.option("--method", type=click.Choice(METHODS), default=None,
               help="Geodesic distances: exact any-angle (default: the true geodesic, to rounding), "
-                   "exact grid Dijkstra (faster on corner-dense maps), or fast marching.")
+                   "exact grid Dijkstra (faster on corner-dense maps; the default with --objective detection, "
+                   "which runs on it only), or fast marching.")
 @click.option("--centroid", type=click.Choice(CENTROID_LAWS), default=None,
               help="Goal law (default projected).")
 @click.option("--max-speed", callback=_max_speed, metavar="M/S",

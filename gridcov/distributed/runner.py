@@ -18,7 +18,7 @@ import numpy as np
 
 from .._kernels.common import padded_state
 from .._validate import choice, fraction, positive_int, positive_number, radii, radius_setting, readonly
-from ..choices import CENTROID_LAWS, DEFAULT_METHOD
+from ..choices import CENTROID_LAWS, DEFAULT_METHOD, method_for
 from ..starts import resolve_start
 from ..stepping import RunRecord, Step, StopRule, iter_steps, stop_tolerance
 from ..density import as_density
@@ -49,7 +49,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
         processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
         hops: int | None = 1, objective: str = "locational", sensing=None,
-        method: str = DEFAULT_METHOD, robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
+        method: str | None = None, robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -94,11 +94,12 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         :func:`verify_provenance` and tests; memory grows with the run).
     min_margin : int
         Cells of window, at least, around a robot's previous cell.
-    method : {"dijkstra", "anyangle"}
+    method : {"dijkstra", "anyangle"}, optional
         The robots' cells: Dijkstra's, or the exact any-angle ones (each certified on its
         window, see :mod:`gridcov.distributed.anyangle_window`; not with ``radius`` or the
         detection objective); the observer's cost uses the same. Robots walk down their
-        window's distances either way.
+        window's distances either way. None: ``gridcov.choices.DEFAULT_METHOD``
+        ("anyangle"), or "dijkstra" with ``radius`` or ``objective="detection"``.
     hops : int or None
         Relaying: positions travel up to ``hops`` radio hops within the position phase
         (1: only what a robot hears itself), stamped with the step they were true at;
@@ -172,10 +173,10 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     site_radius = radii(radius, "radius", n)
     if sensing is not None and not isinstance(sensing, Sensing):
         raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
-    method = choice(method, "method", DISTRIBUTED_METHODS)
+    method = choice(method_for(method, objective, site_radius), "method", DISTRIBUTED_METHODS)
     if method == "anyangle" and site_radius is not None:
-        raise InputError(f'radius: range-limited distributed cells are Dijkstra\'s; pass method="dijkstra" '
-                         f'or leave radius out with method="anyangle", got {describe(radius)}')
+        raise InputError(f'method: range-limited distributed cells (radius=) are Dijkstra\'s; pass '
+                         f'method="dijkstra" or leave method out, got {describe(method)}')
     objective = check_objective(objective, sensing, method, radius)
     medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
                     keep_log=record)

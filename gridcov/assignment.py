@@ -87,7 +87,7 @@ def assign_goals(grid: GridMap, start, goals, *, objective: str = "total",
     from scipy.optimize import linear_sum_assignment
 
     objective = choice(objective, "objective", OBJECTIVES)
-    start, _, _ = prepare_sites(grid, start, name="start")
+    start, _, _ = prepare_sites(grid, start, name="start", on_edges=method == "anyangle")
     target, _, _ = prepare_sites(grid, goals, name="goals")
     if len(target) < len(start):
         raise InputError(f"goals: expected at least as many goals as robots ({len(start)}), got {len(target)}")

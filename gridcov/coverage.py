@@ -103,7 +103,7 @@ class Coverage:
         else:
             self._static_density = as_density(grid, density)
         self._fields: dict = {}
-        positions, _, _ = prepare_sites(grid, start, name="start")
+        positions, _, _ = prepare_sites(grid, start, name="start", on_edges=self.method == "anyangle")
         if len(positions) > grid.free_count:
             raise InputError(f"start: {len(positions)} robots do not fit in {grid.free_count} free cells")
         n = len(positions)

@@ -173,3 +173,10 @@ def test_an_anyangle_site_on_an_obstacle_edge_is_in_free_space(walled):
         gridcov.geodesic_voronoi(grid, grid.cell_to_world([[6, 3]]))      # inside the wall: still an error
     with pytest.raises(gridcov.SiteError, match="lies on an obstacle"):
         gridcov.geodesic_voronoi(grid, [on_edge], method="dijkstra")
+    # a team starts (or a run resumes) from there too: a balanced office run stopped a robot
+    # on a wall's edge at step 4, and its resume was refused
+    team = gridcov.Coverage(grid, [on_edge, (1.5, 1.2)], max_speed=0.2)
+    assert np.array_equal(team.positions[0], on_edge) and (team.step().partition.mass > 0).all()
+    assert gridcov.assign_goals(grid, [on_edge, (1.5, 1.2)], [(0.3, 0.3), (1.9, 1.5)]).goal_of_robot.tolist() == [0, 1]
+    with pytest.raises(gridcov.SiteError, match=r"^start\[0\] at .* lies on an obstacle"):
+        gridcov.Coverage(grid, [on_edge, (1.5, 1.2)], method="dijkstra")

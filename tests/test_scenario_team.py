@@ -23,8 +23,7 @@ def team_scenario(**sections):
               "team": [{"name": "scout", "count": 4, "max_speed": 2.0}, {"name": "cart", "count": 8}]}
     robots.update(sections.pop("robots", {}))
     data = {"map": {"path": str(OFFICE)}, "robots": robots,
-            "motion": {"iterations": 60, "max_speed": 1.0, "method": "dijkstra",    # any-angle balancing did not settle
-                       **sections.pop("motion", {})},
+            "motion": {"iterations": 60, "max_speed": 1.0, **sections.pop("motion", {})},
             "output": {"animation": False, "snapshots": []}, **sections}
     return Scenario.from_dict(data, source="t.toml")
 

@@ -2,6 +2,7 @@
 laws and its motion, goal assignment with exact taut paths, deployment, the command line."""
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,22 +175,29 @@ def test_command_line_runs_with_anyangle(tmp_path, capsys):
 
 
 def test_paper_experiment_reaches_the_exact_cvt():
-    """The paper's experiment with exact cells: at the final positions H is within 0.2 %
-    of the exact polygon CVT energy and every robot within 0.2 cells of its exact
-    polygon centroid. The stopping tolerance is 5 mm: the default 1 cm is itself 0.2 cells
-    at 5 cm per cell (with it the worst robot measured 0.203 cells away)."""
+    """The paper's experiment as its example file runs it (the default any-angle cells):
+    at the final positions H is within 0.2 % of the exact polygon CVT energy and every
+    robot within 0.2 cells of its exact polygon centroid. The file's stopping tolerance
+    is 5 mm: with the default 0.2 cell (1 cm here) the worst robot measured 0.203 cells
+    away (0.14 short of its grid cell's centroid, which is 0.06 from its polygon's)."""
+    from gridcov.scenario import load_scenario
     from naive import polygon_area_centroid, polygon_second_moment, voronoi_cells_in_box
 
-    grid = synthetic.empty_square(10.0, 0.05)
-    start = gridcov.start_positions(grid, 20, "corner")
-    run = gridcov.lloyd(grid, start, max_speed=1.0, dt=1.0, method="anyangle", iterations=400, tol=0.005)
+    s = load_scenario(Path(gridcov.__file__).resolve().parent.parent / "examples" / "paper_experiment.toml")
+    grid = gridcov.load_map(s.map.path)
+    assert grid.shape == (200, 200) and grid.resolution == 0.05 and grid.free.all()
+    start = gridcov.start_positions(grid, s.robots.count, s.robots.start)
+    m = s.motion
+    assert (m.method, m.max_speed, m.dt, s.robots.count) == ("anyangle", 1.0, 1.0, 20)
+    run = gridcov.lloyd(grid, start, method=m.method, max_speed=m.max_speed, dt=m.dt, iterations=m.iterations,
+                        tol=m.tol, patience=m.patience)
     assert run.converged
     final = run.final_positions
     cells = voronoi_cells_in_box(final, (0.0, 10.0, 0.0, 10.0))
     centroids = np.array([polygon_area_centroid(c)[1] for c in cells])
     exact = sum(polygon_second_moment(c, p) for c, p in zip(cells, final))
-    assert abs(run.costs[-1] - exact) / exact < 0.002            # measured 0.013 %
-    assert np.hypot(*(final - centroids).T).max() < 0.2 * grid.resolution   # measured 0.08 cells
+    assert abs(run.costs[-1] - exact) / exact < 0.002            # measured 0.012 %
+    assert np.hypot(*(final - centroids).T).max() < 0.2 * grid.resolution   # measured 0.077 cells
 
 
 def test_ros_node_takes_anyangle():

@@ -35,7 +35,7 @@ def case(label: str, grid, n_sites: int, repeats: int) -> dict:
     funcs = {
         "anyangle": lambda: gridcov.geodesic_voronoi(grid, sites, method="anyangle"),
         "anyangle_one_core": lambda: anyangle.run(grid, sites, False, split=False),
-        "dijkstra": lambda: gridcov.geodesic_voronoi(grid, sites),
+        "dijkstra": lambda: gridcov.geodesic_voronoi(grid, sites, method="dijkstra"),
         "fmm": lambda: gridcov.geodesic_voronoi(grid, sites, method="fmm"),
         "scipy_solve": lambda: peers.scipy_partition(graph, grid.shape, cells),
     }

@@ -37,7 +37,7 @@ from benchmarks.report import run_sections  # noqa: E402
 
 
 def _central_step_median(grid, start, steps, **kw):
-    team = gridcov.Coverage(grid, start, **kw)
+    team = gridcov.Coverage(grid, start, method="dijkstra", **kw)
     times = []
     for _ in range(steps):
         t0 = time.perf_counter()
@@ -60,8 +60,8 @@ def scaling(lines):
         start = gridcov.start_positions(grid, n, "random", seed=0)
         steps = 10
         central_s = _central_step_median(grid, start, steps, max_speed=0.5)
-        run = distributed.run(grid, start, iterations=steps, max_speed=0.5, comm_range=10.0, tol=0.0)
-        ref = gridcov.lloyd(grid, start, iterations=steps, max_speed=0.5, tol=0.0)
+        run = distributed.run(grid, start, method="dijkstra", iterations=steps, max_speed=0.5, comm_range=10.0, tol=0.0)
+        ref = gridcov.lloyd(grid, start, method="dijkstra", iterations=steps, max_speed=0.5, tol=0.0)
         comp = run.compute_s[1:]
         equal = np.array_equal(run.positions, ref.positions)
         lines.append(f"| {grid.shape[0]}x{grid.shape[1]} | {n} | {1e3 * central_s:.1f} ms | "
@@ -83,7 +83,7 @@ def _bytes_by_kind(grid, n):
     from gridcov.distributed import messages as msg
 
     start = gridcov.start_positions(grid, n, "random", seed=0)
-    run = distributed.run(grid, start, iterations=4, max_speed=0.5, comm_range=10.0, record=True, tol=0.0)
+    run = distributed.run(grid, start, method="dijkstra", iterations=4, max_speed=0.5, comm_range=10.0, record=True, tol=0.0)
     sizes = {}
     for d in run.deliveries.values():
         kind = msg.KIND_NAMES[d.payload[0]]
@@ -101,7 +101,7 @@ def range_table(lines):
     phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
     start = gridcov.start_positions(grid, 12, "random", seed=4)
     kw = dict(density=phi, iterations=150, max_speed=0.5)
-    central = gridcov.lloyd(grid, start, **kw)
+    central = gridcov.lloyd(grid, start, method="dijkstra", **kw)
     lines += ["## Cost against communication range", "",
               f"maps/office.yaml ({grid.shape[0]}x{grid.shape[1]}, 20 m x 12 m), 12 robots, two-peak density, "
               f"0.5 m/step, 150 steps at most. Centralized final cost {central.costs[-1]:.2f} "
@@ -112,7 +112,7 @@ def range_table(lines):
               "max overlap | final overlap | final mismatch | received msgs / robot / step |",
               "|---|---|---|---|---|---|---|---|"]
     for r in (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, math.inf):
-        run = distributed.run(grid, start, comm_range=r, **kw)
+        run = distributed.run(grid, start, method="dijkstra", comm_range=r, **kw)
         tail = run.costs[-20:] / central.costs[-1]
         lines.append(f"| {r:g} | {run.costs[-1] / central.costs[-1]:.3f} | {tail.min():.3f} .. {tail.max():.3f} | "
                      f"{run.converged_step if run.converged else 'no'} | {run.overlap_fraction.max():.3f} | "
@@ -133,8 +133,8 @@ def loss_table(lines):
         ratios, conv, steps, lost = [], 0, [], []
         for seed in range(5):
             start = gridcov.start_positions(grid, 12, "random", seed=10 + seed)
-            clean = distributed.run(grid, start, density=phi, iterations=200, max_speed=0.5)
-            run = distributed.run(grid, start, density=phi, iterations=200, max_speed=0.5, seed=seed, **kw)
+            clean = distributed.run(grid, start, method="dijkstra", density=phi, iterations=200, max_speed=0.5)
+            run = distributed.run(grid, start, method="dijkstra", density=phi, iterations=200, max_speed=0.5, seed=seed, **kw)
             ratios.append(run.costs[-1] / clean.costs[-1])
             conv += run.converged
             steps.append(run.steps)
@@ -158,8 +158,8 @@ def fault_table(lines):
         start = gridcov.start_positions(grid, 12, "random", seed=20 + seed)
         k = seed * 2
         kw = dict(density=phi, iterations=200, max_speed=0.5)
-        run = distributed.run(grid, start, faults={k: 40}, timeout=3, **kw)
-        fresh = gridcov.lloyd(grid, np.delete(start, k, axis=0), **kw)
+        run = distributed.run(grid, start, method="dijkstra", faults={k: 40}, timeout=3, **kw)
+        fresh = gridcov.lloyd(grid, np.delete(start, k, axis=0), method="dijkstra", **kw)
         gaps = int((run.gap_fraction > 0).sum())
         lines.append(f"| {seed} | {k} | {run.converged_step} | {gaps} | {run.costs[-1]:.2f} | {fresh.costs[-1]:.2f} | "
                      f"{run.costs[-1] / fresh.costs[-1]:.4f} |")
@@ -171,7 +171,7 @@ def sensed_table(lines):
     phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
     start = gridcov.start_positions(grid, 12, "random", seed=4)
     kw = dict(density=phi, iterations=200, max_speed=0.5)
-    clair = distributed.run(grid, start, **kw)
+    clair = distributed.run(grid, start, method="dijkstra", **kw)
     lines += ["## Sensed density against the clairvoyant run", "",
               f"maps/office.yaml, 12 robots, 0.5 m/step; clairvoyant (density known) final cost "
               f"{clair.costs[-1]:.2f}. A robot knows phi where it sensed (disc of the radius) or was handed it "
@@ -181,7 +181,7 @@ def sensed_table(lines):
               f"| (clairvoyant) | {clair.costs[0]:.1f} | {clair.costs[min(10, clair.steps)]:.1f} | {clair.costs[-1]:.2f} "
               f"| 1 | {clair.converged_step} | 100 % | {clair.message_summary()['sent_bytes']:.0f} |"]
     for radius in (0.5, 1.0, 2.0):
-        run = distributed.run(grid, start, knowledge="sensed", sensing_radius=radius, **kw)
+        run = distributed.run(grid, start, method="dijkstra", knowledge="sensed", sensing_radius=radius, **kw)
         lines.append(f"| {radius:g} | {run.costs[0]:.1f} | {run.costs[min(10, run.steps)]:.1f} | {run.costs[-1]:.2f} | "
                      f"{run.costs[-1] / clair.costs[-1]:.4f} | {run.converged_step} | "
                      f"{100 * run.known_fraction[-1].mean():.1f} % | {run.message_summary()['sent_bytes']:.0f} |")

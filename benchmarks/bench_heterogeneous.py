@@ -77,7 +77,7 @@ def front_work(grid, sites, weights, kind) -> float:
     threads, config.THREADS = config.THREADS, 1
     weighted.kernel.reset_front = counting
     try:
-        gridcov.geodesic_voronoi(grid, sites, weights=weights, kind=kind)
+        gridcov.geodesic_voronoi(grid, sites, method="dijkstra", weights=weights, kind=kind)
     finally:
         weighted.kernel.reset_front = original
         config.THREADS = threads
@@ -98,9 +98,9 @@ def section_cells(quick: bool, repeats: int) -> str:
             power = rng.uniform(0.0, 1.0, n) * area
             mult = rng.uniform(0.7, 1.4, n)
             funcs = {
-                "plain": lambda: gridcov.geodesic_voronoi(grid, sites),
-                "power": lambda: gridcov.geodesic_voronoi(grid, sites, weights=power),
-                "mult": lambda: gridcov.geodesic_voronoi(grid, sites, weights=mult, kind="multiplicative"),
+                "plain": lambda: gridcov.geodesic_voronoi(grid, sites, method="dijkstra"),
+                "power": lambda: gridcov.geodesic_voronoi(grid, sites, method="dijkstra", weights=power),
+                "mult": lambda: gridcov.geodesic_voronoi(grid, sites, method="dijkstra", weights=mult, kind="multiplicative"),
             }
             fmm_too = grid.shape[0] * grid.shape[1] <= 300_000 and n <= 12
             if fmm_too:
@@ -149,7 +149,7 @@ def section_anyangle(quick: bool, repeats: int) -> str:
         agree = []
         for w, kind in ((power, "power"), (mult, "multiplicative")):
             a = gridcov.geodesic_voronoi(grid, sites, method="anyangle", weights=w, kind=kind).labels
-            d = gridcov.geodesic_voronoi(grid, sites, weights=w, kind=kind).labels
+            d = gridcov.geodesic_voronoi(grid, sites, method="dijkstra", weights=w, kind=kind).labels
             agree.append(100 * float((a == d)[grid.free].mean()))
         rows.append(f"| {name} | {grid.shape[0]} x {grid.shape[1]} | {n} | {t['plain'] * 1e3:.0f} | "
                     f"{t['power'] * 1e3:.0f} ({t['power'] / t['plain']:.1f}x) | "
@@ -166,7 +166,7 @@ def balance_case(grid, kind: str, n: int, seed: int, iterations: int) -> dict:
     speeds = np.array([1.0, 2.0, 1.5] * (n // 3))
     start = gridcov.start_positions(grid, n, seed=seed)
     t = time.perf_counter()
-    team = gridcov.Coverage(grid, start, max_speed=speeds, capacity="speed", kind=kind)
+    team = gridcov.Coverage(grid, start, method="dijkstra", max_speed=speeds, capacity="speed", kind=kind)
     run = team.run(iterations)
     seconds = time.perf_counter() - t
     error = np.abs(run.shares / run.targets - 1.0).max(axis=1)
@@ -217,7 +217,7 @@ def tracking_run(grid, start, moving, mode: str, steps: int, sensing, dt: float 
     import dataclasses
 
     density = moving.at(grid, 0.0) if mode == "static" else moving
-    team = gridcov.Coverage(grid, start, density=density, max_speed=1.0, dt=dt,
+    team = gridcov.Coverage(grid, start, method="dijkstra", density=density, max_speed=1.0, dt=dt,
                             feedforward=mode if mode in ("tvd-d1", "dcdt") else None)
     detection, covered = [], []
     for k in range(steps + 1):

@@ -86,8 +86,8 @@ def partition(lines, repeats=7):
         index = cells[:, 0] * grid.shape[1] + cells[:, 1]
         for r in (0.5, 1.0, 2.0, 4.0, 8.0, math.inf):
             kw = {} if r == math.inf else {"radius": r}
-            part = gridcov.geodesic_voronoi(grid, sites, **kw)          # compiled, warm
-            d, f, s = best_times([lambda: gridcov.geodesic_voronoi(grid, sites, **kw),
+            part = gridcov.geodesic_voronoi(grid, sites, method="dijkstra", **kw)          # compiled, warm
+            d, f, s = best_times([lambda: gridcov.geodesic_voronoi(grid, sites, method="dijkstra", **kw),
                                   lambda: gridcov.geodesic_voronoi(grid, sites, method="fmm", **kw),
                                   lambda: scipy_dijkstra(graph, indices=index, min_only=True, limit=r)], repeats)
             lines.append(f"| {n} | {r:g} | {1e3 * d:.1f} ms | {1e3 * f:.1f} ms | {1e3 * s:.0f} ms | {s / d:.1f} | "
@@ -108,9 +108,9 @@ def robot(lines, steps=6):
         start = gridcov.start_positions(grid, n, "random", seed=0)
         kw = dict(radius=r, iterations=steps, max_speed=1.0, tol=0.0)
         t0 = time.perf_counter()
-        central = gridcov.lloyd(grid, start, **kw)
+        central = gridcov.lloyd(grid, start, method="dijkstra", **kw)
         central_s = (time.perf_counter() - t0) / steps
-        run = distributed.run(grid, start, comm_range=exact_range(grid, r), **kw)
+        run = distributed.run(grid, start, method="dijkstra", comm_range=exact_range(grid, r), **kw)
         comp = run.compute_s[1:]
         lines.append(f"| {grid.shape[0]}x{grid.shape[1]} | {n} | {1e3 * np.median(comp):.2f} ms | "
                      f"{1e3 * np.percentile(comp, 90):.2f} ms | {int(np.median(run.window_cells))} | "
@@ -128,7 +128,7 @@ def messages(lines, steps=8):
         grid = gridcov.synthetic.office(side, side, 0.05)
         start = gridcov.start_positions(grid, n, "random", seed=0)
         for hops in (1, 2, 4, None):
-            run = distributed.run(grid, start, comm_range=5.0, iterations=steps, max_speed=1.0, tol=0.0, hops=hops)
+            run = distributed.run(grid, start, method="dijkstra", comm_range=5.0, iterations=steps, max_speed=1.0, tol=0.0, hops=hops)
             s = run.message_summary()
             lines.append(f"| {n} | {hops} | {s['sent_messages']:.2f} | {s['sent_bytes']:.0f} | "
                          f"{s['received_messages']:.1f} | {s['received_bytes']:.0f} |")
@@ -151,7 +151,7 @@ def sweep_data(iterations=100, robots=12, maps=SWEEP_MAPS, conditions=CONDITIONS
     for label, path in maps:
         grid = gridcov.load_map(path).largest_component()
         start = gridcov.start_positions(grid, robots, "random", seed=0)
-        central = gridcov.lloyd(grid, start, max_speed=1.0, iterations=iterations)
+        central = gridcov.lloyd(grid, start, method="dijkstra", max_speed=1.0, iterations=iterations)
         for cname, ckw in conditions:
             for mode, mkw in modes:
                 for c in ranges:
@@ -160,9 +160,9 @@ def sweep_data(iterations=100, robots=12, maps=SWEEP_MAPS, conditions=CONDITIONS
                         kw["radius"] = (c - math.sqrt(2) * grid.resolution) / 2
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        run = distributed.run(grid, start, **kw)
+                        run = distributed.run(grid, start, method="dijkstra", **kw)
                     # every mode's final positions under the plain locational cost H
-                    h = gridcov.geodesic_voronoi(grid, run.final_positions).cost
+                    h = gridcov.geodesic_voronoi(grid, run.final_positions, method="dijkstra").cost
                     rows.append((label, cname, mode, c, h / central.final_cost, float(run.overlap_fraction.max()),
                                  float(run.overlap_fraction[-1]), run.converged_step))
                     print(f"  {label} {cname} {mode} {c:g} m: {rows[-1][4]:.3f}", file=sys.stderr, flush=True)
@@ -254,7 +254,7 @@ def detection_table(lines, iterations=300, falloffs=("exponential", "linear", "n
         for falloff in falloffs:
             sensing = gridcov.Sensing(R, falloff)
             kw = dict(density=phi, sensing=sensing, max_speed=1.0, iterations=iterations)
-            run = gridcov.lloyd(grid, start, objective="detection", **kw)
+            run = gridcov.lloyd(grid, start, method="dijkstra", objective="detection", **kw)
             # the first stage is plain Lloyd to the bit (tests/test_detection.py), and plain
             # Lloyd stops where it settles: its final values are the run's at the switch
             switch = run.stage_steps[0] if run.stage_steps else run.steps

@@ -32,7 +32,7 @@ WAREHOUSE = ROOT / "maps/ros/nav2_warehouse/warehouse.yaml"
 
 def _states(grid, n, steps):
     grid, start = sites_on(grid, n)
-    team = gridcov.Coverage(grid, start, max_speed=1.0)
+    team = gridcov.Coverage(grid, start, method="dijkstra", max_speed=1.0)
     out = [team.step() for _ in range(steps)]
     return grid, start, out
 
@@ -90,7 +90,7 @@ def warehouse_case(robots: int = 100, iterations: int = 300, rounds: int = 3) ->
     start = gridcov.start_positions(grid, robots, "random", seed=0)
 
     def run(mode: str):
-        team = gridcov.Coverage(grid, start, max_speed=1.0)
+        team = gridcov.Coverage(grid, start, method="dijkstra", max_speed=1.0)
         rule = StopRule(0.01, 3, start)
         with tempfile.TemporaryDirectory() as tmp:
             pics = None if mode == "none" else RunPictures(tmp, grid, start, name="warehouse", iterations=iterations,

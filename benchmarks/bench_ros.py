@@ -54,7 +54,7 @@ def case(label, grid, n, repeats):
     from gridcov.ros.convert import occupancy_from_labels
     from gridcov.ros.markers import MarkedRobot, coverage_markers
 
-    settled = gridcov.lloyd(grid, "random", robots=n, seed=0, iterations=60).final_positions
+    settled = gridcov.lloyd(grid, "random", method="dijkstra", robots=n, seed=0, iterations=60).final_positions
     law = CoverageLaw()
     result = law.evaluate(grid, None, settled)
     labels = result.partition.labels

@@ -139,9 +139,9 @@ def partition_case(label: str, grid, n_sites: int, repeats: int, peers_too: bool
     grid, sites = sites_on(grid, n_sites)
     cells = grid.world_to_cell(sites)
     res = grid.resolution
-    part = gridcov.geodesic_voronoi(grid, sites)
+    part = gridcov.geodesic_voronoi(grid, sites, method="dijkstra")
     funcs = {
-        "gridcov_dijkstra": lambda: gridcov.geodesic_voronoi(grid, sites),
+        "gridcov_dijkstra": lambda: gridcov.geodesic_voronoi(grid, sites, method="dijkstra"),
         "gridcov_fmm": lambda: gridcov.geodesic_voronoi(grid, sites, method="fmm"),
         "moments_pass": lambda: moments_pass(part),
     }
@@ -210,7 +210,7 @@ def section_lloyd(quick: bool, repeats: int) -> list:
     grid = synthetic_map("office", 1024)
     grid, start = sites_on(grid, 64, seed=3)
     graph = peers.scipy_graph(grid.free, grid.resolution)
-    warm = gridcov.Coverage(grid, start, max_speed=1.0, incremental=False)
+    warm = gridcov.Coverage(grid, start, method="dijkstra", max_speed=1.0, incremental=False)
     for _ in range(3):
         warm.step()
     positions = warm.positions
@@ -219,8 +219,8 @@ def section_lloyd(quick: bool, repeats: int) -> list:
         """Seconds per step over a run of steps, as a user's loop sees them (the first,
         which has no previous partition, not counted): the incremental and the
         from-scratch controller and the partition alone, taken in turn at each step."""
-        teams = {"gridcov_step": gridcov.Coverage(grid, positions, max_speed=1.0),
-                 "gridcov_step_from_scratch": gridcov.Coverage(grid, positions, max_speed=1.0, incremental=False)}
+        teams = {"gridcov_step": gridcov.Coverage(grid, positions, method="dijkstra", max_speed=1.0),
+                 "gridcov_step_from_scratch": gridcov.Coverage(grid, positions, method="dijkstra", max_speed=1.0, incremental=False)}
         for team in teams.values():
             team.step()
         times = {name: [] for name in (*teams, "partition_alone")}
@@ -231,7 +231,7 @@ def section_lloyd(quick: bool, repeats: int) -> list:
                 team.step()
                 times[name].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            gridcov.geodesic_voronoi(grid, now)
+            gridcov.geodesic_voronoi(grid, now, method="dijkstra")
             times["partition_alone"].append(time.perf_counter() - t0)
         return {name: float(np.median(v)) for name, v in times.items()}
 
@@ -255,8 +255,8 @@ def section_lloyd(quick: bool, repeats: int) -> list:
         "paper experiment (20 robots, fmm, 1 m/s)":
             lambda: gridcov.lloyd(square, paper_start, method="fmm", max_speed=1.0, iterations=400),
         "U world, 50 robots, dijkstra, 1 m/s":
-            lambda: gridcov.lloyd(u, u_start, max_speed=1.0, iterations=400),
-        "U world deploy (defaults)": lambda: gridcov.deploy(u, u_start),
+            lambda: gridcov.lloyd(u, u_start, method="dijkstra", max_speed=1.0, iterations=400),
+        "U world deploy (defaults)": lambda: gridcov.deploy(u, u_start, method="dijkstra"),
     }
     for name, f in runs.items():
         out = f()
@@ -291,7 +291,7 @@ def section_steps(quick: bool, repeats: int) -> list:
         grid, start = sites_on(STEP_MAPS[name](), 64, seed=3)
         for phase, skip, count in (("steps 1-20", 0, 20), ("converging tail, steps 60-90", 60, 30)):
             def run():
-                team = gridcov.Coverage(grid, start, max_speed=1.0)
+                team = gridcov.Coverage(grid, start, method="dijkstra", max_speed=1.0)
                 for _ in range(skip):
                     team.step()
                 steps, fresh, changed = [], [], []
@@ -302,7 +302,7 @@ def section_steps(quick: bool, repeats: int) -> list:
                     step = team.step()
                     steps.append(time.perf_counter() - t0)
                     t0 = time.perf_counter()
-                    gridcov.geodesic_voronoi(grid, now)
+                    gridcov.geodesic_voronoi(grid, now, method="dijkstra")
                     fresh.append(time.perf_counter() - t0)
                     # cells whose label or distance differs from the step before's: what a
                     # step must redo (a robot that moves changes every distance in its cell)
@@ -348,16 +348,16 @@ def section_deploy(quick: bool, repeats: int) -> list:
         out = {}
 
         def lloyd_run():
-            out["lloyd"] = gridcov.lloyd(grid, start, iterations=500)
+            out["lloyd"] = gridcov.lloyd(grid, start, method="dijkstra", iterations=500)
 
         def deploy():
-            out["deploy"] = gridcov.deploy(grid, robots=32)
+            out["deploy"] = gridcov.deploy(grid, method="dijkstra", robots=32)
 
         def every_trial_to_the_end():   # the search without its early stops
             saved = deployment.GIVE_UP, deployment.STALL
             deployment.GIVE_UP = deployment.STALL = float("inf")
             try:
-                out["exhaustive"] = gridcov.deploy(grid, robots=32)
+                out["exhaustive"] = gridcov.deploy(grid, method="dijkstra", robots=32)
             finally:
                 deployment.GIVE_UP, deployment.STALL = saved
 
@@ -366,7 +366,7 @@ def section_deploy(quick: bool, repeats: int) -> list:
         every_trial_to_the_end()
         exhaustive_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        four = gridcov.deploy(grid, robots=32, starts=4)
+        four = gridcov.deploy(grid, method="dijkstra", robots=32, starts=4)
         four_s = time.perf_counter() - t0
         rows.append({"case": f"deploy, {name}, 32 robots", "deploy_s": t.best["deploy"], "lloyd_run_s": t.best["lloyd"],
                      "deploy_vs_lloyd_runs": t.best["deploy"] / t.best["lloyd"],
@@ -381,7 +381,7 @@ def section_deploy(quick: bool, repeats: int) -> list:
 
 # -- incremental partitions ----------------------------------------------------------------
 def _trajectory(grid, n, speed, steps, warm, seed=1):
-    team = gridcov.Coverage(grid, gridcov.start_positions(grid, n, "random", seed=seed), max_speed=speed,
+    team = gridcov.Coverage(grid, gridcov.start_positions(grid, n, "random", seed=seed), method="dijkstra", max_speed=speed,
                             incremental=False)
     for _ in range(warm):
         team.step()
@@ -416,7 +416,7 @@ def section_incremental(quick: bool, repeats: int) -> list:
                     moved.append(parts.last_update.get("moved", 0))
                     fresh += parts.last_update["mode"] == "full"
                     t0 = time.perf_counter()
-                    b = gridcov.geodesic_voronoi(grid, positions)
+                    b = gridcov.geodesic_voronoi(grid, positions, method="dijkstra")
                     full_t.append(time.perf_counter() - t0)
                     assert np.array_equal(a.labels, b.labels) and np.array_equal(a.distance, b.distance)
                 return inc_t, full_t, moved, fresh
@@ -449,7 +449,7 @@ def section_cores(quick: bool, repeats: int) -> list:
     rows = []
     grid = synthetic_map("office", 1024)
     grid, sites = sites_on(grid, 64)
-    part = gridcov.geodesic_voronoi(grid, sites)
+    part = gridcov.geodesic_voronoi(grid, sites, method="dijkstra")
 
     def moments():
         p = Partition.from_flat(part.grid, part.sites, part.site_cells, part.method, part.density,
@@ -457,7 +457,7 @@ def section_cores(quick: bool, repeats: int) -> list:
         return p.centroids
 
     def partition():
-        return gridcov.geodesic_voronoi(grid, sites)
+        return gridcov.geodesic_voronoi(grid, sites, method="dijkstra")
 
     t = timed({"p1": on_threads(1, partition), "p2": on_threads(0, partition),
                "m1": on_threads(1, moments), "m2": on_threads(0, moments)}, repeats)
@@ -474,13 +474,13 @@ def section_cores(quick: bool, repeats: int) -> list:
     other, other_sites = sites_on(other, 64)
 
     def sequential():
-        gridcov.geodesic_voronoi(grid, sites)
-        gridcov.geodesic_voronoi(other, other_sites)
+        gridcov.geodesic_voronoi(grid, sites, method="dijkstra")
+        gridcov.geodesic_voronoi(other, other_sites, method="dijkstra")
 
     def concurrent():
         t = threading.Thread(target=gridcov.geodesic_voronoi, args=(other, other_sites))
         t.start()
-        gridcov.geodesic_voronoi(grid, sites)
+        gridcov.geodesic_voronoi(grid, sites, method="dijkstra")
         t.join()
 
     t = timed({"s": on_threads(0, sequential), "c": on_threads(1, concurrent)}, repeats)

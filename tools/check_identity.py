@@ -154,19 +154,19 @@ def cases(quick: bool):
             yield f"lloyd_{name}_{k}", lambda grid=grid, sites=sites, cfg=cfg: coverage_run(
                 gridcov.lloyd(grid, sites, iterations=60, **cfg))
         yield f"lloyd_{name}_density_sensing", lambda grid=grid, sites=sites, phi=phi: coverage_run(
-            gridcov.lloyd(grid, sites, density=phi, iterations=80, max_speed=0.5,
+            gridcov.lloyd(grid, sites, method="dijkstra", density=phi, iterations=80, max_speed=0.5,
                           sensing=gridcov.Sensing(1.0, "linear")))
         yield f"lloyd_{name}_kmeans", lambda grid=grid, sites=sites, phi=phi: coverage_run(
-            gridcov.lloyd(grid, "kmeans++", robots=len(sites), density=phi, seed=3, iterations=40, max_speed=1.0))
+            gridcov.lloyd(grid, "kmeans++", method="dijkstra", robots=len(sites), density=phi, seed=3, iterations=40, max_speed=1.0))
         yield f"lloyd_{name}_corner_tol0", lambda grid=grid, sites=sites: coverage_run(
-            gridcov.lloyd(grid, "corner", robots=len(sites), iterations=50, tol=0.0, patience=1))
+            gridcov.lloyd(grid, "corner", method="dijkstra", robots=len(sites), iterations=50, tol=0.0, patience=1))
         yield f"dist_{name}_exact", lambda grid=grid, sites=sites: distributed_run(
-            distributed.run(grid, sites, iterations=40, max_speed=0.5))
+            distributed.run(grid, sites, method="dijkstra", iterations=40, max_speed=0.5))
         yield f"dist_{name}_lossy", lambda grid=grid, sites=sites, phi=phi: distributed_run(
-            distributed.run(grid, sites, density=phi, iterations=40, max_speed=0.5, comm_range=3.0, loss=0.2,
+            distributed.run(grid, sites, method="dijkstra", density=phi, iterations=40, max_speed=0.5, comm_range=3.0, loss=0.2,
                             delay=(0, 2), seed=2, faults={1: 5}))
         yield f"dist_{name}_sensed", lambda grid=grid, sites=sites, phi=phi: distributed_run(
-            distributed.run(grid, sites, density=phi, iterations=30, knowledge="sensed", sensing_radius=1.5,
+            distributed.run(grid, sites, method="dijkstra", density=phi, iterations=30, knowledge="sensed", sensing_radius=1.5,
                             centroid="geodesic", max_speed=1.0))
         if not quick:
             yield f"deploy_{name}", lambda grid=grid, sites=sites: _deploy(grid, sites)
@@ -177,13 +177,13 @@ def _deploy(grid, sites) -> dict:
     out = {}
     for k, (robots, kw) in enumerate(((len(sites), dict(starts=2, budget_steps=400)),
                                       (sites, dict(starts=1, budget_steps=150, method="fmm")))):
-        found = gridcov.deploy(grid, robots, **kw)
+        found = gridcov.deploy(grid, robots, **{"method": "dijkstra", **kw})
         out.update({f"{k}_positions": found.positions, f"{k}_cost": np.float64(found.cost),
                     f"{k}_steps_used": np.int64(found.steps_used), f"{k}_relocations": np.int64(found.relocations),
                     f"{k}_start": np.str_(found.start), f"{k}_labels": found.partition.labels})
         for i, h in enumerate(found.history):
             out.update({f"{k}_history_{i}.{key}": np.str_(repr(v)) for key, v in h.items()})
-        plan = gridcov.assign_goals(grid, sites, found.positions)
+        plan = gridcov.assign_goals(grid, sites, found.positions, method="dijkstra")
         out.update({f"{k}_goal_of": plan.goal_of_robot, f"{k}_distance": plan.distance,
                     **{f"{k}_{key}": v for key, v in _paths([plan.paths]).items()}})
     return out
@@ -240,11 +240,11 @@ def example_cases(quick: bool):
         phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
         start = gridcov.start_positions(grid, 8, "random", seed=4)
         kw = dict(density=phi, iterations=40 if quick else 150, max_speed=0.5)
-        out = {f"central.{k}": v for k, v in coverage_run(gridcov.lloyd(grid, start, **kw)).items()}
+        out = {f"central.{k}": v for k, v in coverage_run(gridcov.lloyd(grid, start, method="dijkstra", **kw)).items()}
         out.update({f"exact.{k}": v for k, v in distributed_run(
-            distributed.run(grid, start, comm_range=16.0, **kw)).items()})
+            distributed.run(grid, start, method="dijkstra", comm_range=16.0, **kw)).items()})
         out.update({f"lossy.{k}": v for k, v in distributed_run(
-            distributed.run(grid, start, comm_range=16.0, loss=0.1, delay=(0, 1), seed=1, **kw)).items()})
+            distributed.run(grid, start, method="dijkstra", comm_range=16.0, loss=0.1, delay=(0, 1), seed=1, **kw)).items()})
         return out
 
     yield "example_distributed_office", distributed_example

@@ -40,7 +40,7 @@ def main():
         rng = np.random.default_rng(len(name) * 7919)  # fixed per case
         cells = np.argwhere(grid.free)[rng.choice(grid.free_count, n_sites, replace=False)]
         sites = grid.cell_to_world(cells) + rng.uniform(-0.4, 0.4, (n_sites, 2)) * grid.resolution
-        dij = gridcov.geodesic_voronoi(grid, sites)
+        dij = gridcov.geodesic_voronoi(grid, sites, method="dijkstra")
         fmm = gridcov.geodesic_voronoi(grid, sites, method="fmm")
         path = OUT / f"{name}.npz"
         if path.exists() and not args.overwrite:

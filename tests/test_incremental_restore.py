@@ -42,7 +42,7 @@ def test_updates_after_a_restore_match_fresh_partitions(publish, seed, n, p_free
         assert parts.last_update["mode"] == "same"      # nothing moved since the base
         for _ in range(3):
             part = parts.update(sites)
-            assert_same(part, gridcov.geodesic_voronoi(grid, sites))
+            assert_same(part, gridcov.geodesic_voronoi(grid, sites, method="dijkstra"))
             new = sites + rng.normal(0, 0.3, sites.shape)
             sites = np.where(grid.is_free(new)[:, None], new, sites)
             del part
@@ -50,7 +50,7 @@ def test_updates_after_a_restore_match_fresh_partitions(publish, seed, n, p_free
     moved = sites.copy()
     moved[0] = base.sites[1]
     part = parts.update(moved)
-    assert_same(part, gridcov.geodesic_voronoi(grid, moved))
+    assert_same(part, gridcov.geodesic_voronoi(grid, moved, method="dijkstra"))
 
 
 def test_restore_refuses_a_partition_of_another_map():
@@ -58,4 +58,5 @@ def test_restore_refuses_a_partition_of_another_map():
     parts = IncrementalPartition(grid)
     parts.update(gridcov.start_positions(grid, 4, seed=0))
     with pytest.raises(ValueError, match="part: expected"):
-        parts.restore(gridcov.geodesic_voronoi(gridcov.synthetic.office(), gridcov.start_positions(grid, 4, seed=0)))
+        parts.restore(gridcov.geodesic_voronoi(gridcov.synthetic.office(), gridcov.start_positions(grid, 4, seed=0),
+                                               method="dijkstra"))

@@ -95,11 +95,10 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     min_margin : int
         Cells of window, at least, around a robot's previous cell.
     method : {"dijkstra", "anyangle"}, optional
-        The robots' cells: Dijkstra's, or the exact any-angle ones (each certified on its
-        window, see :mod:`gridcov.distributed.anyangle_window`; not with ``radius`` or the
-        detection objective); the observer's cost uses the same. Robots walk down their
-        window's distances either way. None: ``gridcov.choices.DEFAULT_METHOD``
-        ("anyangle"), or "dijkstra" with ``radius`` or ``objective="detection"``.
+        The robots' cells: Dijkstra's, or the exact any-angle ones (certified on each
+        window, see :mod:`gridcov.distributed.anyangle_window`); the observer's cost uses
+        the same. Robots walk down their window's distances either way. None: "anyangle",
+        or "dijkstra" with ``radius`` or the detection objective (Dijkstra's only).
     hops : int or None
         Relaying: positions travel up to ``hops`` radio hops within the position phase
         (1: only what a robot hears itself), stamped with the step they were true at;

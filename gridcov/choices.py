@@ -62,5 +62,5 @@ def method_for(method, objective="locational", distributed_radius=None):
     return DEFAULT_METHOD
 
 
-__all__ = ["DEFAULT_METHOD", "method_for", "METHODS", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS", "OBJECTIVES", "STOP_REASONS",
-           "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES", "COVERAGE_OBJECTIVES"]
+__all__ = ["METHODS", "DEFAULT_METHOD", "method_for", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS",
+           "OBJECTIVES", "STOP_REASONS", "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES", "COVERAGE_OBJECTIVES"]

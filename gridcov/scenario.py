@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .choices import DEFAULT_METHOD, method_for, CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, FALLOFFS, FEEDFORWARDS, METHODS, OBJECTIVES, \
-    PATH_MODES
+from .choices import CELL_KINDS, CENTROID_LAWS, COVERAGE_OBJECTIVES, DEFAULT_METHOD, FALLOFFS, FEEDFORWARDS, METHODS, \
+    OBJECTIVES, PATH_MODES, method_for
 from .errors import describe
 from .scenario_checks import (UNLIMITED, Expected, Nested, ScenarioError, boolean, covariance, increasing_times,
                               integer, max_speed, number, one_of, path, paths_list, points, polylines,

@@ -33,7 +33,8 @@ def test_the_law_passes_radius_and_objective_to_the_controller():
 
 @pytest.mark.parametrize("args,message", [
     (["--radius", "-1"], "Invalid value for '--radius': expected a number > 0 in metres, got -1.0"),
-    (["--objective", "detection"], "--objective detection needs --sensing-radius, --method dijkstra and no --radius"),
+    (["--objective", "detection"], "--objective detection needs --sensing-radius, --method dijkstra (or no --method) "
+                                   "and no --radius"),
     (["--objective", "detection", "--sensing-radius", "1", "--radius", "2"], "and no --radius"),
     (["--objective", "best"], "Invalid value for '--objective'"),
 ])

@@ -7,6 +7,13 @@ loading the kernels.
 
 #: How cells and distances are computed (:func:`gridcov.geodesic_voronoi`).
 METHODS = ("dijkstra", "fmm", "anyangle")
+#: The method every entry point uses when none is given: the exact any-angle distance
+#: (to rounding; 0.0 % error against the exact geodesic, where grid Dijkstra is off by
+#: up to 68 % behind corners and fast marching up to 38 %, benchmarks/results/accuracy.md).
+#: One default across the library, so a partition, a Lloyd run, its distributed twin and a
+#: deployment agree unless a method is named. Pass method="dijkstra" for the grid metric
+#: (faster on corner-dense maps, and the one the detection objective runs on).
+DEFAULT_METHOD = "anyangle"
 #: How a robot's goal is taken from its cell (:class:`gridcov.Coverage`).
 CENTROID_LAWS = ("projected", "geodesic")
 #: Start modes (:func:`gridcov.start_positions`); a start may also be listed positions.
@@ -42,5 +49,18 @@ def stop_words(reason: str, steps: int, *, converged_step=None, cycle=None, limi
         return f"stopped after {steps} steps"
     return f"stopped at the step limit {steps}"
 
-__all__ = ["METHODS", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS", "OBJECTIVES", "STOP_REASONS",
-           "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES", "COVERAGE_OBJECTIVES"]
+
+def method_for(method, objective="locational", distributed_radius=None):
+    """The method a run uses: ``method`` as named, or where it is None the default, which
+    is "dijkstra" for what exists on Dijkstra cells only (the detection objective, and
+    range-limited cells of the distributed controller; naming another method for them is
+    an error) and :data:`DEFAULT_METHOD` otherwise."""
+    if method is not None:
+        return method
+    if objective == "detection" or distributed_radius is not None:
+        return "dijkstra"
+    return DEFAULT_METHOD
+
+
+__all__ = ["METHODS", "DEFAULT_METHOD", "method_for", "CENTROID_LAWS", "START_MODES", "SEEDING_MODES", "FALLOFFS",
+           "OBJECTIVES", "STOP_REASONS", "stop_words", "CELL_KINDS", "FEEDFORWARDS", "PATH_MODES", "COVERAGE_OBJECTIVES"]

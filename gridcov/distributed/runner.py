@@ -18,7 +18,7 @@ import numpy as np
 
 from .._kernels.common import padded_state
 from .._validate import choice, fraction, positive_int, positive_number, radii, radius_setting, readonly
-from ..choices import CENTROID_LAWS
+from ..choices import CENTROID_LAWS, DEFAULT_METHOD, method_for
 from ..starts import resolve_start
 from ..stepping import RunRecord, Step, StopRule, iter_steps, stop_tolerance
 from ..density import as_density
@@ -49,7 +49,7 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         faults: dict | None = None, timeout: int | None = None, robots: int | None = None, seed=0,
         processes: bool = False, record: bool = False, min_margin: int = 8, radius=None,
         hops: int | None = 1, objective: str = "locational", sensing=None,
-        method: str = "dijkstra", robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
+        method: str | None = None, robot_timeout: float = PHASE_TIMEOUT_S, robot_loss: str = "raise") -> DistributedRun:
     """Run the distributed coverage controller: each robot its own agent, talking over a
     simulated radio.
 
@@ -94,11 +94,11 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
         :func:`verify_provenance` and tests; memory grows with the run).
     min_margin : int
         Cells of window, at least, around a robot's previous cell.
-    method : {"dijkstra", "anyangle"}
-        The robots' cells: Dijkstra's, or the exact any-angle ones (each certified on its
-        window, see :mod:`gridcov.distributed.anyangle_window`; not with ``radius`` or the
-        detection objective); the observer's cost uses the same. Robots walk down their
-        window's distances either way.
+    method : {"dijkstra", "anyangle"}, optional
+        The robots' cells: Dijkstra's, or the exact any-angle ones (certified on each
+        window, see :mod:`gridcov.distributed.anyangle_window`); the observer's cost uses
+        the same. Robots walk down their window's distances either way. None: "anyangle",
+        or "dijkstra" with ``radius`` or the detection objective (Dijkstra's only).
     hops : int or None
         Relaying: positions travel up to ``hops`` radio hops within the position phase
         (1: only what a robot hears itself), stamped with the step they were true at;
@@ -172,10 +172,10 @@ def run(grid: GridMap, start, *, density=None, iterations: int = 200, centroid: 
     site_radius = radii(radius, "radius", n)
     if sensing is not None and not isinstance(sensing, Sensing):
         raise InputError(f"sensing: expected a gridcov.Sensing, got {describe(sensing)}")
-    method = choice(method, "method", DISTRIBUTED_METHODS)
+    method = choice(method_for(method, objective, site_radius), "method", DISTRIBUTED_METHODS)
     if method == "anyangle" and site_radius is not None:
-        raise InputError(f'radius: range-limited distributed cells are Dijkstra\'s; with method="anyangle" leave '
-                         f'radius out, got {describe(radius)}')
+        raise InputError(f'method: range-limited distributed cells (radius=) are Dijkstra\'s; pass '
+                         f'method="dijkstra" or leave method out, got {describe(method)}')
     objective = check_objective(objective, sensing, method, radius)
     medium = Medium(grid, n, comm_range=comm_range, link=link, delay=delay_range, loss=loss, seed=seed,
                     keep_log=record)
@@ -244,7 +244,7 @@ class ObservedTeam:
 
     def __init__(self, grid, team, medium, positions, phi, faults, record_cells: bool, radius=None,
                  plan: PhasePlan = PhasePlan(), flood: bool = False, sensing=None, ascend: bool = False,
-                 method: str = "dijkstra", robot_loss: str = "raise", rule: StopRule | None = None,
+                 method: str = DEFAULT_METHOD, robot_loss: str = "raise", rule: StopRule | None = None,
                  timeout: int = 0):
         self.grid = grid
         self.method = method
@@ -371,7 +371,7 @@ class ObservedTeam:
 
 
 def _simulate(grid, team, medium, pos, phi, iterations, tol, patience, faults, timeout, knowledge, record,
-              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method="dijkstra",
+              radius=None, plan=PhasePlan(), flood=False, sensing=None, ascend=False, method=DEFAULT_METHOD,
               robot_loss="raise"):
     n = len(pos)
     # a fault shows only when the neighbours' timeout runs out: no convergence before

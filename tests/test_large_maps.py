@@ -46,12 +46,17 @@ MEASURE = textwrap.dedent("""
         result = func()
         return status("VmHWM") - base, result
 
-    # compile and warm every kernel on a small map first: compiling is not the partition
+    # compile and warm every kernel first: compiling is not the partition. A small map
+    # runs on one thread; a map over config.SPLIT_MIN_CELLS takes the two-core path, whose
+    # kernels (a march with a join) compile apart
     small = gridcov.GridMap(np.ones((40, 40), bool), 0.05)
-    for method in ("dijkstra", "fmm", "anyangle"):
-        for waypoints in (True, False):   # kernels compile apart for each (numba types None)
-            gridcov.geodesic_voronoi(small, [[0.5, 0.5], [1.5, 1.2]], method=method,
-                                     first_waypoints=waypoints).cost
+    split = gridcov.GridMap(np.ones((520, 520), bool), 0.05)
+    for warm in (small, split):
+        for method in ("dijkstra", "fmm", "anyangle"):
+            for waypoints in (True, False):   # kernels compile apart for each (numba types None)
+                gridcov.geodesic_voronoi(warm, [[0.5, 0.5], [1.5, 1.2]], method=method,
+                                         first_waypoints=waypoints).cost
+    del split
     out = {}
 """)
 

@@ -144,9 +144,10 @@ def _queue(keys, cells, pw, shift, bits, limit, bounds) -> bool:
     return keyed.run_keys(keys, pw, shift, bits, seeds, seed_keys, True, max(4096, 8 * pw), limit, bounds)
 
 
-def plain_state(free: np.ndarray, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED):
+def plain_state(free: np.ndarray, cells: np.ndarray, shift: int, limit=dijkstra.UNREACHED,
+                capacity: int | None = None):
     """The fixed-point (dist, labels) of a fresh partition by dijkstra.grow on one
-    thread, for distances beyond the keys' reach."""
+    thread, for distances beyond the keys' reach; ``capacity``: the buckets' first length."""
     h, w = free.shape
     dist = np.empty((h + 2) * (w + 2), dtype=np.int64)
     labels = np.empty(len(dist), dtype=np.int32)
@@ -154,7 +155,8 @@ def plain_state(free: np.ndarray, cells: np.ndarray, shift: int, limit=dijkstra.
     placed = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w),
                                   np.arange(len(cells), dtype=np.int32))
     dijkstra.run_queue(dist, labels, w + 2, shift, placed, np.zeros(len(placed), dtype=np.int64), False,
-                       np.zeros((2, 1)), np.zeros((1, 2)), False, capacity=max(4096, 16 * (h + w)), limit=limit)
+                       np.zeros((2, 1)), np.zeros((1, 2)), False, capacity=capacity or max(4096, 16 * (h + w)),
+                       limit=limit)
     return dist, labels
 
 

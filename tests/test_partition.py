@@ -400,18 +400,10 @@ def test_two_core_split_equals_one_core(seed, where, n, share):
 def _queue_state(free, cells, limit, capacity):
     """Fixed-point (dist, labels) of a fresh dijkstra.grow from ``cells``, its buckets
     first ``capacity`` entries long."""
-    from gridcov._kernels import common, dijkstra
+    from gridcov import halves
+    from gridcov._kernels import dijkstra
 
-    h, w = free.shape
-    shift = dijkstra.fixed_point_shift(int(free.sum()))
-    dist = np.empty((h + 2) * (w + 2), dtype=np.int64)
-    labels = np.empty(len(dist), dtype=np.int32)
-    dijkstra.init_padded(free, dist, labels, 0, h + 2)
-    placed = dijkstra.place_sites(dist, labels, common.padded_index(cells[:, 0], cells[:, 1], w),
-                                  np.arange(len(cells), dtype=np.int32))
-    dijkstra.run_queue(dist, labels, w + 2, shift, placed, np.zeros(len(placed), dtype=np.int64), False,
-                       np.zeros((2, 1)), np.zeros((1, 2)), False, capacity=capacity, limit=limit)
-    return dist, labels
+    return halves.plain_state(free, cells, dijkstra.fixed_point_shift(int(free.sum())), limit, capacity)
 
 
 @settings(max_examples=60, deadline=None)

@@ -59,6 +59,28 @@ settings.register_profile("explore", derandomize=False, print_blob=True)
 settings.load_profile("default")
 
 
+def _same_examples_whatever_was_imported():
+    """Hypothesis (6.173 here) also draws constants it finds in the local modules that are
+    imported when a test runs (gridcov's, benchmarks'), so a derandomized test draws other
+    examples in the full suite than alone. Derandomized tests draw without them."""
+    try:
+        from hypothesis.internal.conjecture import providers
+        from hypothesis.internal.constants_ast import Constants
+    except ImportError:         # a Hypothesis without local constants
+        return
+    with_imports = getattr(providers, "_get_local_constants", None)
+    if with_imports is None:    # renamed: tests/test_examples_fixed.py says so
+        return
+
+    def local_constants():
+        return Constants() if settings.default.derandomize else with_imports()
+
+    providers._get_local_constants = local_constants
+
+
+_same_examples_whatever_was_imported()
+
+
 def picture(path) -> np.ndarray:
     """A picture's pixels, (H, W, 3) uint8."""
     from PIL import Image

@@ -19,6 +19,7 @@ from ._parallel import map_chunks
 from ._validate import readonly
 from .grid import GridMap
 from .partition import Partition, aligned_row_chunks
+from .sites import into_free_cells
 
 
 def gradient_step(part: Partition) -> np.ndarray:
@@ -146,6 +147,9 @@ def _walk_exact(part: Partition, positions: np.ndarray, goals: np.ndarray, budge
         new[i] = xy[-1]
         moved[i] = length * res
         paths.append(readonly(xy))
+    new, nudged = into_free_cells(grid, new)        # a stop on a wall's edge: in the free cell
+    for i in np.flatnonzero(nudged):
+        paths[i] = readonly(np.vstack([paths[i][:-1], new[i:i + 1]]))
     return new, moved, tuple(paths)
 
 

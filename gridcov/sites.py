@@ -110,4 +110,28 @@ def nearest_free_cell(grid: GridMap, point) -> np.ndarray:
     return window[int(np.argmin(d2))]
 
 
-__all__ = ["prepare_sites", "nearest_free_cell"]
+def into_free_cells(grid: GridMap, pts) -> tuple[np.ndarray, np.ndarray]:
+    """(points, which moved): points that :meth:`GridMap.world_to_cell` gives to an
+    occupied cell although they lie on the edge or corner of a free cell (as
+    prepare_sites(on_edges=True) has it) moved the least into that free cell: onto its
+    closed edge, then whole ulps toward its centre until world_to_cell gives it, so that
+    :meth:`GridMap.is_free` holds for them. Any other point is returned unchanged."""
+    pts = np.array(pts, dtype=np.float64).reshape(-1, 2)
+    was_free = grid.is_free(pts)
+    if was_free.all():
+        return pts, ~was_free
+    cells, free = grid.world_to_cell(pts), was_free.copy()
+    _onto_free_edges(grid, pts, cells, free)
+    moved = free & ~was_free
+    half = grid.resolution / 2
+    for k in np.flatnonzero(moved):
+        centre = grid.cell_to_world(cells[k:k + 1])[0]
+        for axis, index in ((0, 1), (1, 0)):        # x gives the column, y the row
+            if grid.world_to_cell(pts[k:k + 1])[0, index] != cells[k, index]:
+                pts[k, axis] = np.clip(pts[k, axis], centre[axis] - half, centre[axis] + half)
+            while grid.world_to_cell(pts[k:k + 1])[0, index] != cells[k, index]:
+                pts[k, axis] = np.nextafter(pts[k, axis], centre[axis])
+    return pts, moved
+
+
+__all__ = ["prepare_sites", "nearest_free_cell", "into_free_cells"]

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import gridcov
@@ -190,6 +190,7 @@ def test_on_a_non_convex_map_only_the_partition_half_step_is_monotone():
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 6), speed=st.floats(0.05, 2.0))
+@example(seed=0, n=5, speed=0.5)    # an any-angle robot stops on the edge y = 1.4 below an obstacle
 def test_motion_never_enters_an_obstacle(seed, n, speed):
     rng = np.random.default_rng(seed)
     free = rng.random((24, 30)) < 0.75

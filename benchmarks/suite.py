@@ -654,18 +654,14 @@ def section_scaling(partition_rows: list) -> list:
     by_size = [r for r in partition_rows if r["case"].startswith("office") and r["sites"] == 64]
     by_sites = [r for r in partition_rows if r["case"] == "office 1024x1024"]
     for engine in ("gridcov_dijkstra_s", "gridcov_fmm_s"):
-        if len(by_size) >= 2:
-            x = np.log([r["free_cells"] for r in by_size])
-            y = np.log([r[engine] for r in by_size])
-            rows.append({"case": f"{engine[:-2]}: time vs free cells (office, 64 sites)",
-                         "exponent": float(np.polyfit(x, y, 1)[0]),
-                         "points": [(r["free_cells"], r[engine]) for r in by_size]})
-        if len(by_sites) >= 2:
-            x = np.log([r["sites"] for r in by_sites])
-            y = np.log([r[engine] for r in by_sites])
-            rows.append({"case": f"{engine[:-2]}: time vs sites (office 1024x1024)",
-                         "exponent": float(np.polyfit(x, y, 1)[0]),
-                         "points": [(r["sites"], r[engine]) for r in by_sites]})
+        for picked, along, label in ((by_size, "free_cells", "free cells (office, 64 sites)"),
+                                     (by_sites, "sites", "sites (office 1024x1024)")):
+            if len(picked) >= 2:
+                x = np.log([r[along] for r in picked])
+                y = np.log([r[engine] for r in picked])
+                rows.append({"case": f"{engine[:-2]}: time vs {label}",
+                             "exponent": float(np.polyfit(x, y, 1)[0]),
+                             "points": [(r[along], r[engine]) for r in picked]})
     return rows
 
 

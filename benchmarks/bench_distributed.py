@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT))
 import gridcov  # noqa: E402
 from gridcov import distributed  # noqa: E402
 
-from benchmarks.report import run_sections  # noqa: E402
+from benchmarks.report import parse_report_args, run_sections  # noqa: E402
 
 
 def _central_step_median(grid, start, steps, **kw):
@@ -44,6 +44,12 @@ def _central_step_median(grid, start, steps, **kw):
         team.step()
         times.append(time.perf_counter() - t0)
     return float(np.median(times[1:]))
+
+
+def _office_two_peaks():
+    """maps/office.yaml and the two-peak density the range, loss, fault and sensed tables share."""
+    grid = gridcov.load_map(ROOT / "maps" / "office.yaml")
+    return grid, gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
 
 
 def scaling(lines):
@@ -97,8 +103,7 @@ def _bytes_by_kind(grid, n):
 
 
 def range_table(lines):
-    grid = gridcov.load_map(ROOT / "maps" / "office.yaml")
-    phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
+    grid, phi = _office_two_peaks()
     start = gridcov.start_positions(grid, 12, "random", seed=4)
     kw = dict(density=phi, iterations=150, max_speed=0.5)
     central = gridcov.lloyd(grid, start, method="dijkstra", **kw)
@@ -122,8 +127,7 @@ def range_table(lines):
 
 
 def loss_table(lines):
-    grid = gridcov.load_map(ROOT / "maps" / "office.yaml")
-    phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
+    grid, phi = _office_two_peaks()
     lines += ["## Message loss and delay", "",
               "maps/office.yaml, 12 robots, everyone in range, 0.5 m/step; five seeds each.", "",
               "| channel | converged | steps (median) | final cost / loss-free (min .. max) | copies lost |",
@@ -146,8 +150,7 @@ def loss_table(lines):
 
 
 def fault_table(lines):
-    grid = gridcov.load_map(ROOT / "maps" / "office.yaml")
-    phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
+    grid, phi = _office_two_peaks()
     lines += ["## A robot going silent", "",
               "maps/office.yaml, 12 robots, everyone in range, timeout 3 steps; robot k fails at step 40 "
               "(after the team settled). Fresh run: the centralized controller from the same start without "
@@ -167,8 +170,7 @@ def fault_table(lines):
 
 
 def sensed_table(lines):
-    grid = gridcov.load_map(ROOT / "maps" / "office.yaml")
-    phi = gridcov.density.gaussian_mixture(grid, [[5.0, 5.0], [15.0, 8.0]], sigma=2.0, baseline=0.05)
+    grid, phi = _office_two_peaks()
     start = gridcov.start_positions(grid, 12, "random", seed=4)
     kw = dict(density=phi, iterations=200, max_speed=0.5)
     clair = distributed.run(grid, start, method="dijkstra", **kw)
@@ -194,11 +196,7 @@ SECTIONS = {"scaling": scaling, "range": range_table, "loss": loss_table, "fault
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--only", choices=sorted(SECTIONS), action="append")
-    parser.add_argument("--out", type=Path, help="also write the markdown here (refuses to overwrite)")
-    args = parser.parse_args(argv)
-    if args.out and args.out.exists():
-        parser.error(f"--out: {args.out} exists; remove it or choose another path")
+    args = parse_report_args(parser, SECTIONS, argv)
     run_sections("# Distributed coverage benchmark", args.only or SECTIONS, lambda name, lines: SECTIONS[name](lines),
                  args.out)
     return 0

@@ -42,7 +42,7 @@ import gridcov  # noqa: E402
 from gridcov import distributed  # noqa: E402
 from gridcov.ranges import exact_range  # noqa: E402
 
-from benchmarks.report import run_sections  # noqa: E402
+from benchmarks.report import parse_report_args, run_sections  # noqa: E402
 
 MAPS = ROOT / "maps"
 WILLOW = MAPS / "ros" / "willow_2010" / "willow-2010-02-18-0.10.yaml"
@@ -274,15 +274,13 @@ SECTIONS = {"partition": partition, "robot": robot, "messages": messages, "sweep
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--only", choices=sorted(SECTIONS), action="append")
-    parser.add_argument("--out", type=Path, help="also write the markdown here (refuses to overwrite)")
     parser.add_argument("--plot", type=Path, help="with the sweep: draw the README's figure here")
     parser.add_argument("--ranges", help="sweep: radio ranges in metres, comma-separated (default: 1-12 m)")
     parser.add_argument("--conditions", help=f"sweep: some of {', '.join(n for n, _ in CONDITIONS)}, comma-separated".replace("%", "%%"))
     parser.add_argument("--modes", help=f"sweep: some of {', '.join(n for n, _ in MODES)}, comma-separated")
     parser.add_argument("--maps", help="sweep: some of office, Willow, comma-separated")
     parser.add_argument("--falloffs", default="exponential,linear,none", help="detection: falloffs, comma-separated")
-    args = parser.parse_args(argv)
+    args = parse_report_args(parser, SECTIONS, argv)
     sweep_kw = {}
     if args.ranges:
         sweep_kw["ranges"] = tuple(float(c) for c in args.ranges.split(","))
@@ -294,8 +292,6 @@ def main(argv=None):
             if unknown:
                 parser.error(f"--{key}: expected some of {', '.join(n for n, _ in table)}, got {', '.join(unknown)}")
             sweep_kw[key] = tuple(entry for entry in table if entry[0] in names)
-    if args.out and args.out.exists():
-        parser.error(f"--out: {args.out} exists; remove it or choose another path")
 
     def run(name, lines):
         if name == "sweep":

@@ -2,11 +2,24 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
 
 from gridcov._atomic import write_text
+
+
+def parse_report_args(parser: argparse.ArgumentParser, sections, argv) -> argparse.Namespace:
+    """Add the scripts' common options to ``parser`` (--only, repeatable, one of
+    ``sections``; --out) and parse ``argv``; an --out that exists is refused (exit 2)
+    before anything runs."""
+    parser.add_argument("--only", choices=sorted(sections), action="append")
+    parser.add_argument("--out", type=Path, help="also write the markdown here (refuses to overwrite)")
+    args = parser.parse_args(argv)
+    if args.out and args.out.exists():
+        parser.error(f"--out: {args.out} exists; remove it or choose another path")
+    return args
 
 
 def run_sections(title: str, names, run, out: Path | None = None) -> None:

@@ -1,5 +1,9 @@
 """Shared test fixtures: bundled map paths and small worlds."""
 
+import os
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +165,17 @@ def run_cli(argv, capsys):
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err
     return status, captured
+
+
+def sigterm_at(args, marker: str, cwd):
+    """``python -m gridcov`` with ``args`` (made strings) in ``cwd``, sent SIGTERM at its
+    first stderr line that contains ``marker``: its exit status and the stderr after that line."""
+    argv = [sys.executable, "-m", "gridcov", *(str(a) for a in args)]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    with subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env, cwd=cwd) as proc:
+        for line in proc.stderr:
+            if marker in line:
+                proc.send_signal(signal.SIGTERM)
+                break
+        rest = proc.stderr.read()
+        return proc.wait(timeout=120), rest

@@ -152,6 +152,13 @@ def _via(free, s, q, corners):
     return best.get(len(nodes) - 1, math.inf)
 
 
+def _assert_lengths_via(part, free, s, rows, cols, corners, resolution=1.0):
+    """Every cell of ``rows`` x ``cols`` lies at the length ``_via`` the corners, in metres."""
+    for r in rows:
+        for c in cols:
+            assert part.distance[r, c] == pytest.approx(_via(free, s, (r, c), corners) * resolution, rel=1e-12)
+
+
 def test_wall_with_a_gap():
     """A wall across a room with a 3-cell gap: below the wall every cell is reached straight
     through the gap or around its corners."""
@@ -162,9 +169,7 @@ def test_wall_with_a_gap():
     s = (3.3, 5.6)
     part = geodesic_voronoi(grid, sites_world(grid, [s]), method="anyangle")
     corners = [(9.5, 10.5), (10.5, 10.5), (9.5, 13.5), (10.5, 13.5)]
-    for r in range(11, 21):
-        for c in range(25):
-            assert part.distance[r, c] == pytest.approx(_via(free, s, (r, c), corners), rel=1e-12)
+    _assert_lengths_via(part, free, s, range(11, 21), range(25), corners)
     # some cells below are seen through the gap, most are not
     straight = np.isclose(part.distance[11:], np.hypot(*(np.mgrid[11:21, 0:25] - np.array(s)[:, None, None])))
     assert 0 < straight.sum() < 100
@@ -179,9 +184,7 @@ def test_l_shaped_corridor():
     s = (2.0, 1.0)
     part = geodesic_voronoi(grid, sites_world(grid, [s]), method="anyangle")
     inner = (5.5, 23.5)          # the inner corner of the bend
-    for r in range(6, 30):
-        for c in range(24, 30):
-            assert part.distance[r, c] == pytest.approx(_via(free, s, (r, c), [inner]) * 0.1, rel=1e-12)
+    _assert_lengths_via(part, free, s, range(6, 30), range(24, 30), [inner], 0.1)
     assert part.distance[29, 24] == pytest.approx((math.dist(s, inner) + math.dist(inner, (29, 24))) * 0.1)
 
 
@@ -195,9 +198,7 @@ def test_one_cell_door():
     s = (2.0, 3.0)
     part = geodesic_voronoi(grid, sites_world(grid, [s]), method="anyangle")
     jambs = [(8.5, 8.5), (8.5, 9.5), (9.5, 8.5), (9.5, 9.5)]
-    for r in range(10, 19):
-        for c in range(19):
-            assert part.distance[r, c] == pytest.approx(_via(free, s, (r, c), jambs), rel=1e-12)
+    _assert_lengths_via(part, free, s, range(10, 19), range(19), jambs)
     assert part.distance[18, 18] > math.dist(s, (18, 18))       # the door is off the line
 
 

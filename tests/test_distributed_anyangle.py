@@ -31,23 +31,28 @@ def random_sites(grid, rng, n):
     return sites + rng.uniform(-0.4, 0.4, sites.shape) * grid.resolution
 
 
-@pytest.mark.parametrize("name", ["office.yaml", "u_passage.yaml", "maze.yaml"])
-def test_window_cells_equal_the_whole_maps_to_the_bit(name):
-    grid = gridcov.load_map(MAPS / name)
+def robot_windows(grid):
+    """Three random site sets on ``grid`` (seed 11), each with its whole-map partition:
+    every robot's phase-1 info and the cells of its window cell (none when refused)."""
     rng = np.random.default_rng(11)
-    retried = 0
     for trial in range(3):
         sites = random_sites(grid, rng, int(rng.integers(2, 14)))
         part = geodesic_voronoi(grid, sites, method="anyangle")
         for i in range(len(sites)):
             info = phase_one(grid, sites, i)
-            retried += info["attempts"] > 1
             region = info["region"]
-            truth = np.argwhere(part.labels == i)
             got = np.empty((0, 2), dtype=np.int64) if region is None else region.cells()
-            np.testing.assert_array_equal(got, truth)
-            if region is not None:
-                np.testing.assert_array_equal(info["distance"], part.distance[part.labels == i])
+            yield info, got, part, i
+
+
+@pytest.mark.parametrize("name", ["office.yaml", "u_passage.yaml", "maze.yaml"])
+def test_window_cells_equal_the_whole_maps_to_the_bit(name):
+    retried = 0
+    for info, got, part, i in robot_windows(gridcov.load_map(MAPS / name)):
+        retried += info["attempts"] > 1
+        np.testing.assert_array_equal(got, np.argwhere(part.labels == i))
+        if info["region"] is not None:
+            np.testing.assert_array_equal(info["distance"], part.distance[part.labels == i])
     assert retried        # small windows were refused and grown: the certificate was exercised
 
 
@@ -58,16 +63,10 @@ def test_without_the_certificate_a_window_cell_goes_wrong(monkeypatch):
     monkeypatch.setattr(anyangle_window, "certified_region",
                         lambda grid, labels, dist, r0, c0, shape, me, *rest: agent_module.RobotAgent._region_of(
                             labels, shape, r0, c0, me))
-    rng = np.random.default_rng(11)
     wrong = 0
-    for trial in range(3):
-        sites = random_sites(grid, rng, int(rng.integers(2, 14)))
-        part = geodesic_voronoi(grid, sites, method="anyangle")
-        for i in range(len(sites)):
-            region = phase_one(grid, sites, i)["region"]
-            got = np.empty((0, 2), dtype=np.int64) if region is None else region.cells()
-            truth = np.argwhere(part.labels == i)
-            wrong += got.shape != truth.shape or not np.array_equal(got, truth)
+    for _, got, part, i in robot_windows(grid):
+        truth = np.argwhere(part.labels == i)
+        wrong += got.shape != truth.shape or not np.array_equal(got, truth)
     assert wrong
 
 

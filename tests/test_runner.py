@@ -3,10 +3,6 @@ interrupted runs keep what they computed and resume to the uninterrupted result.
 
 import csv
 import json
-import os
-import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +14,7 @@ from gridcov import OutputExistsError, render
 from gridcov.runner import ResumeError, RunInterrupted, read_run, render_run, resume_run, run_scenario
 from gridcov.scenario import Scenario
 
-from conftest import ROOT, below_title, interrupt_at, picture, shown_colours
+from conftest import ROOT, below_title, interrupt_at, picture, shown_colours, sigterm_at
 from worlds import u_world
 
 
@@ -188,15 +184,8 @@ def test_sigterm_saves_and_exits_143_then_resume_matches(map_path, tmp_path):
     scenario_file = tmp_path / "long.toml"
     scenario_file.write_text(f'[map]\npath = "{map_path}"\n[robots]\ncount = 6\n'
                              f'[motion]\niterations = 2000\npatience = 5000\n')
-    argv = [sys.executable, "-m", "gridcov", "run", str(scenario_file), "--no-animation", "--out", str(out)]
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    with subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path) as proc:
-        for line in proc.stderr:
-            if "step 200/2000" in line:
-                proc.send_signal(signal.SIGTERM)
-                break
-        rest = proc.stderr.read()
-        assert proc.wait(timeout=120) == 143
+    status, rest = sigterm_at(["run", scenario_file, "--no-animation", "--out", out], "step 200/2000", tmp_path)
+    assert status == 143
     assert rest.startswith("gridcov run: interrupted by SIGTERM after ") and rest.count("\n") == 1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "partial" and 200 <= summary["steps"] < 2000

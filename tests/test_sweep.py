@@ -7,7 +7,6 @@ import logging
 import os
 import shutil
 import signal
-import subprocess
 import sys
 
 import pytest
@@ -19,7 +18,7 @@ from gridcov.cli import main
 from gridcov.errors import OutputExistsError
 from gridcov.runner import read_summary
 
-from conftest import MAPS, ROOT, interrupt_at, shown_colours
+from conftest import MAPS, ROOT, interrupt_at, shown_colours, sigterm_at
 from worlds import u_world
 
 distributed = pytest.importorskip("distributed")
@@ -459,15 +458,9 @@ maps = ["{MAZE}"]
 robots = [8]
 seeds = {list(range(12))}
 """)
-    argv = [sys.executable, "-m", "gridcov", "sweep", str(path), "--workers", "2"]
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    with subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path) as proc:
-        for line in proc.stderr:
-            if "tasks 2/12" in line:
-                proc.send_signal(signal.SIGTERM)
-                break
-        rest = proc.stderr.read().splitlines()
-        assert proc.wait(timeout=120) == 143
+    status, rest = sigterm_at(["sweep", path, "--workers", "2"], "tasks 2/12", tmp_path)
+    assert status == 143
+    rest = rest.splitlines()
     assert rest[-1].startswith("gridcov sweep: interrupted by SIGTERM after ")
     finished = int(rest[-1].split(" after ")[1].split(" of ")[0])
     assert 2 <= finished < 12 and len(sweeps.read_parts(tmp_path / "out")) == finished

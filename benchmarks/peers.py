@@ -13,32 +13,14 @@
 
 from __future__ import annotations
 
-import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
-
-def scipy_graph(free: np.ndarray, resolution: float):
-    """CSR matrix of the 8-connected motion graph without corner cutting."""
-    from scipy.sparse import csr_matrix
-
-    h, w = free.shape
-    padded = np.pad(free, 1, constant_values=False)
-    index = np.arange(h * w).reshape(h, w)
-    rows, cols, weights = [], [], []
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            if dr == 0 and dc == 0:
-                continue
-            ok = free & padded[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]
-            if dr and dc:
-                ok &= padded[1 + dr:1 + dr + h, 1:1 + w] & padded[1:1 + h, 1 + dc:1 + dc + w]
-            src = index[ok]
-            rows.append(src)
-            cols.append(src + dr * w + dc)
-            weights.append(np.full(src.size, resolution * (math.sqrt(2) if dr and dc else 1.0)))
-    return csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(h * w, h * w))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+# the 8-connected, no-corner-cutting CSR graph a scipy user builds is the tests' oracle graph
+from naive import motion_graph as scipy_graph  # noqa: E402,F401
 
 
 def scipy_partition(graph, shape, cells):

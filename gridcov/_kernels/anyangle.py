@@ -93,7 +93,14 @@ from .anyangle_queue import inject, recall, remember, seed_corner
 
 
 @nb.njit(cache=True, nogil=True)
-def _flush(stats, popped, pushed, merged, pruned, late, disjoint):
+def _leave(cursor, cur, i, phase, ci, ii, cj, stats, popped, pushed, merged, pruned, late, disjoint):
+    """Note where the flood stands (``cursor``) and add its counters to ``stats``."""
+    cursor[0] = cur
+    cursor[1] = i
+    cursor[2] = phase
+    cursor[3] = ci
+    cursor[4] = ii
+    cursor[5] = cj
     stats[STAT_POPPED] += popped
     stats[STAT_PUSHED] += pushed
     stats[STAT_MERGED] += merged
@@ -158,12 +165,8 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
             # saved bundles and corners due in this bucket (the fix-up only)
             while ii < inj.shape[0] and int(inj[ii, B_KEY] * inv_w) <= cur:
                 if fullest >= cap or tfullest >= tcap:
-                    cursor[0] = cur
-                    cursor[1] = i
-                    cursor[2] = 0
-                    cursor[4] = ii
-                    cursor[5] = cj
-                    _flush(stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
+                    _leave(cursor, cur, i, 0, ci, ii, cj, stats, n_popped, n_pushed, n_merged, n_pruned, n_late,
+                           n_disjoint)
                     return 1
                 n, t = inject(inj, ii, pw, flags, buckets, blen, where, table, tlen, cur, i, inv_w, stats)
                 fullest = max(fullest, n)
@@ -171,12 +174,8 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
                 ii += 1
             while cj < cinj.shape[0] and int((D[cinj[cj]] + CORNER_REACH) * inv_w) <= cur:
                 if cfullest >= ccap:
-                    cursor[0] = cur
-                    cursor[1] = i
-                    cursor[2] = 0
-                    cursor[4] = ii
-                    cursor[5] = cj
-                    _flush(stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
+                    _leave(cursor, cur, i, 0, ci, ii, cj, stats, n_popped, n_pushed, n_merged, n_pruned, n_late,
+                           n_disjoint)
                     return 1
                 clist[slot, clen[slot]] = cinj[cj]
                 clen[slot] += 1
@@ -184,12 +183,8 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
                 cj += 1
             while i < blen[slot]:
                 if fullest >= cap or cfullest >= ccap or nsaved[0] >= xcap or tfullest >= tcap:
-                    cursor[0] = cur
-                    cursor[1] = i
-                    cursor[2] = 0
-                    cursor[4] = ii
-                    cursor[5] = cj
-                    _flush(stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
+                    _leave(cursor, cur, i, 0, ci, ii, cj, stats, n_popped, n_pushed, n_merged, n_pruned, n_late,
+                           n_disjoint)
                     return 1
                 rf = buckets[slot, i, B_ROW]
                 cf = buckets[slot, i, B_COL]
@@ -347,7 +342,10 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
                     # merge into the bundle for (u2, v) still waiting when the intervals
                     # touch; (u2, v) always falls in the same bucket. ``where[u2]`` points
                     # at the newest bundle queued for u2 (recognized on its record); one it
-                    # displaced while waiting is in its bucket's table, and u2 is CROWDED
+                    # displaced while waiting is in its bucket's table, and u2 is CROWDED.
+                    # anyangle_queue.inject repeats this for the fix-up's saved bundles: one
+                    # inlined helper for both made the flood 3.5x slower (reference counts of
+                    # its array arguments), 3-7 % compiled without them; so it stays written out
                     kb = int(key * inv_w)
                     ps = kb & (N_SLOTS - 1)
                     at = where[u2]
@@ -413,13 +411,8 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
         nxt = (cur + 1) & (N_SLOTS - 1)
         while ci < clen[slot]:
             if fullest >= cap:
-                cursor[0] = cur
-                cursor[1] = i
-                cursor[2] = 1
-                cursor[3] = ci
-                cursor[4] = ii
-                cursor[5] = cj
-                _flush(stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
+                _leave(cursor, cur, i, 1, ci, ii, cj, stats, n_popped, n_pushed, n_merged, n_pruned, n_late,
+                       n_disjoint)
                 return 1
             k = clist[slot, ci]
             ci += 1
@@ -448,11 +441,5 @@ def flood(free, pw, flags, corner_at, dist, piv, py, px, D, plab, parent, pstate
             if nb_ < 0:
                 break
             cur = max(cur, nb_)
-    cursor[0] = cur
-    cursor[1] = 0
-    cursor[2] = 0
-    cursor[3] = 0
-    cursor[4] = ii
-    cursor[5] = cj
-    _flush(stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
+    _leave(cursor, cur, 0, 0, 0, ii, cj, stats, n_popped, n_pushed, n_merged, n_pruned, n_late, n_disjoint)
     return 0

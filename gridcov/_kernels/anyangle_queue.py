@@ -159,7 +159,8 @@ def rebuild_tables(buckets, blen, where, table, tlen, pw, cur):
 def inject(inj, ii, pw, flags, buckets, blen, where, table, tlen, cur, i, inv_w, stats):
     """Queue saved bundle ``inj[ii]`` (from a half's flood) as any other: merged into the
     one waiting for the same square and pivot when the intervals touch (found as the
-    flood finds it). ``cur``, ``i``: the bucket being drained and its next position.
+    flood finds it, in a copy of the flood's exit code: see the comment there).
+    ``cur``, ``i``: the bucket being drained and its next position.
     Returns the bucket's length and the fullest table's count."""
     rf = inj[ii, B_ROW]
     cf = inj[ii, B_COL]

@@ -40,14 +40,14 @@ import sys
 
 import numpy as np
 
-from . import config
+from . import config, halves
 from ._kernels import common, dijkstra, incremental, reduce, search
 from ._parallel import map_tasks, worker_count
 from .moments import aligned_row_chunks, chunk_sums, combined
 from ._validate import readonly
 from .density import as_density
 from .grid import GridMap
-from .partition import Partition, dijkstra_state
+from .partition import Partition
 from .sites import prepare_sites
 
 
@@ -99,7 +99,6 @@ class IncrementalPartition:
         moved_cells = float(last.area[moved].sum() / grid.cell_area)
         if moved_cells * (1 + 2 * self._holes_per_cell) > config.INCREMENTAL_MAX_WORK * grid.free_count:
             return self._fresh(pts, cells, snapped, int(moved.sum()))
-        self._own_state()
         h, w = grid.shape
         pw = w + 2
         boxes = np.ascontiguousarray(last.bounding_boxes, dtype=np.int64)
@@ -161,7 +160,6 @@ class IncrementalPartition:
             raise ValueError("part: expected a Dijkstra partition of this map and density")
         if part is self._last:
             return
-        self._own_state()
         labels, metres = part.flat_labels, part.flat_distance
         h, w = self.grid.shape
         journal = self._journal
@@ -224,33 +222,30 @@ class IncrementalPartition:
         return sums, boxes
 
     def _fresh(self, pts, cells, snapped, moved: int) -> Partition:
-        dist, labels, _, self._shift = dijkstra_state(self.grid, pts, cells)
-        # the new state is turned into metres in place and published, as geodesic_voronoi
-        # does (no copy); an incremental update after it gets it back (see _own_state)
-        self._dist = self._labels = None
+        """A fresh partition as geodesic_voronoi computes it (its keys, see halves), whose
+        one pass over the map splits the keys into the state, writes the published arrays
+        and sums the moments."""
+        grid = self.grid
+        self._shift = dijkstra.fixed_point_shift(grid.free_count)
         self.last_update = {"mode": "full", "moved": moved}
-        return self._publish(pts, cells, snapped, fresh=(dist, labels))
-
-    def _own_state(self) -> None:
-        """The fixed-point state of the last partition, when its arrays were published in
-        place (after a fresh partition): the labels copied, the distances rebuilt from
-        the metres (exactly; see _kernels.incremental.fixed_point_state)."""
-        if self._dist is not None:
-            return
-        last = self._last
-        self._labels = last.flat_labels.copy()
-        self._dist = np.empty(len(self._labels), dtype=np.int64)
-        incremental.fixed_point_state(last.flat_distance, self._labels, self.grid.free,
-                                      self.grid.resolution / 2.0 ** self._shift, self.grid.shape[1] + 2, self._dist)
+        keys = halves.fresh_keys(grid, cells, self._shift)
+        if keys is None:    # distances beyond the keys: the plain queue's state
+            self._dist, self._labels = halves.plain_state(grid.free, cells, self._shift)
+            return self._publish(pts, cells, snapped)
+        if self._labels is None:   # -1 outside the spans for good
+            self._labels = np.full(len(keys[0]), -1, dtype=np.int32)
+        self._dist = keys[0]
+        return self._publish(pts, cells, snapped, key_bits=keys[1])
 
     def _publish(self, pts, cells, snapped, reuse: Partition | None = None, changed=None,
-                 redo=None, fresh=None) -> Partition:
+                 redo=None, key_bits: int | None = None) -> Partition:
         """The new Partition. Its flat arrays: the last partition's when nothing moved;
         else a buffer no one holds any more (that of a partition two updates back, say),
         brought up to date on the boxes ``changed`` since it was written (all of it after
-        a fresh partition); else new ones. Its moments: the last ones with the labels and
-        regions of ``redo`` summed again, or (after a fresh partition, or when the boxes
-        to redo cost more than the map) summed over the map while it is converted."""
+        a fresh partition, ``changed`` None); else new ones. Its moments: the last ones
+        with the labels and regions of ``redo`` summed again, or (after a fresh partition,
+        or when the boxes to redo cost more than the map) summed over the map while it is
+        converted. ``key_bits``: the state's distances are a fresh partition's keys."""
         if reuse is not None:
             labels, dist = reuse.flat_labels, reuse.flat_distance
             moments = reuse.moments_and_boxes
@@ -260,15 +255,9 @@ class IncrementalPartition:
                     held["stale"] = None if changed is None else held["stale"] + [changed]
             if self._journal is not None and self._journal["boxes"] is not None:
                 self._journal["boxes"] = None if changed is None else self._journal["boxes"] + [changed]
-            if fresh is not None:
-                labels, dist = fresh[1], fresh[0].view(np.float64)
-                moments = self._whole_pass(fresh[0], fresh[1], dist, labels, len(cells), outside=True)
-                pw = self.grid.shape[1] + 2
-                dist[:pw] = np.inf          # the padding rows
-                dist[-pw:] = np.inf
-            else:
-                labels, dist, stale = self._recycled_buffers()
-                moments = self._bring_up_to_date(labels, dist, stale, redo, len(cells))
+            labels, dist, stale = self._recycled_buffers()
+            moments = (self._whole_pass(dist, labels, len(cells), key_bits) if key_bits is not None
+                       else self._bring_up_to_date(labels, dist, stale, redo, len(cells)))
             readonly(labels)
             readonly(dist)
             # a view's views hold its base, not it: the fixed-point array under the metres
@@ -307,11 +296,12 @@ class IncrementalPartition:
                     incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
                                              labels, w + 2, stale, self._spans)
                 return self._moments_of(*redo)
-        return self._whole_pass(self._dist, self._labels, dist, labels, n_sites, outside=False)
+        return self._whole_pass(dist, labels, n_sites)
 
-    def _whole_pass(self, state_dist, state_labels, dist, labels, n_sites: int, outside: bool):
+    def _whole_pass(self, dist, labels, n_sites: int, key_bits: int | None = None):
         """Write metres and labels from the fixed-point state over every row's free span
-        (``outside``: and inf beside it) and sum every label's moments, in one pass."""
+        and sum every label's moments, in one pass (``key_bits``: the state's distances
+        are keys, split into it in the same pass)."""
         # the moments' row chunks (fixed, for the bits), shared between the threads by
         # their free cells: one kernel call on each thread
         w = self.grid.shape[1]
@@ -320,10 +310,15 @@ class IncrementalPartition:
         sums, bbox = chunk_sums(n_sites, n_chunks)
         scale = self.grid.resolution / 2.0 ** self._shift
         flat_density = np.ascontiguousarray(self.density).reshape(-1)
-        map_tasks(lambda chunks: incremental.publish_chunks(state_dist, state_labels, scale, flat_density, w, w + 2,
-                                                            edges, chunks, self._spans, dist, labels, sums, bbox,
-                                                            outside),
-                  shares if worker_count() >= 2 else [np.arange(n_chunks)])
+        if key_bits is None:
+            def task(chunks):
+                incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2, edges, chunks,
+                                           self._spans, dist, labels, sums, bbox)
+        else:
+            def task(chunks):
+                incremental.publish_key_chunks(self._dist, key_bits, self._labels, scale, flat_density, w, w + 2,
+                                               edges, chunks, self._spans, dist, labels, sums, bbox)
+        map_tasks(task, shares if worker_count() >= 2 else [np.arange(n_chunks)])
         return combined(list(zip(sums, bbox)))
 
 

@@ -154,7 +154,7 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     """Oracle: scipy's Dijkstra from the site; a cell is marked exactly when its
     geodesic distance equals the octile (obstacle-free) distance."""
     rng = np.random.default_rng(seed)
-    h, w = rng.integers(1, 30, 2)
+    h, w = rng.integers(1, 60, 2)
     free = rng.random((h, w)) < rng.uniform(0.5, 1.0)
     sr, sc = rng.integers(0, h), rng.integers(0, w)
     free[sr, sc] = True
@@ -165,7 +165,7 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     octile = np.maximum(a, b) + (np.sqrt(2) - 1) * np.minimum(a, b)
     dist = np.full((h + 2) * (w + 2), -1, dtype=np.int64)
     dist.reshape(h + 2, w + 2)[1:-1, 1:-1][free] = 0
-    reach = np.empty(h * w, dtype=np.uint8)
+    reach = np.zeros(h * w, dtype=np.uint8)   # zero on entry
     octile_reach(dist, w + 2, sr, sc, 0, h - 1, 0, w - 1, reach)
     expected = np.isclose(exact, octile, rtol=1e-12)
     np.testing.assert_array_equal(reach.reshape(h, w).astype(bool), expected)
@@ -173,7 +173,7 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     # path never leaves the rectangle between its ends
     r0, r1 = rng.integers(0, sr + 1), rng.integers(sr, h)
     c0, c1 = rng.integers(0, sc + 1), rng.integers(sc, w)
-    boxed = np.empty((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.uint8)
+    boxed = np.zeros((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.uint8)
     octile_reach(dist, w + 2, sr, sc, r0, r1, c0, c1, boxed)
     np.testing.assert_array_equal(boxed.reshape(r1 - r0 + 1, c1 - c0 + 1).astype(bool),
                                   expected[r0:r1 + 1, c0:c1 + 1])

@@ -16,21 +16,26 @@ from .dijkstra import UNREACHED
 
 @nb.njit(cache=True, nogil=True)
 def octile_reach(dist, pw, sr, sc, r0, r1, c0, c1, reach):
-    """Mark in ``reach`` ((r1 - r0 + 1) x (c1 - c0 + 1), row-major) the cells of the box
-    joined to (sr, sc) by a free path as short as the octile distance: a path that only
-    takes steps that keep it octile-short (along the longer axis, or diagonal with both
-    side cells free). Swept one quadrant at a time outward from (sr, sc), so each cell
-    looks only at neighbours already decided. ``dist`` < 0 marks obstacles. A row of a
-    quadrant is taken in three parts, so that no cell compares its offsets: nearer the
-    site's column than its row (reached from the row before), on the diagonal, and
-    beyond it (from the cell before). Indices are cast to unsigned where they are used:
-    no check for a negative index (20 % faster)."""
+    """Mark in ``reach`` ((r1 - r0 + 1) x (c1 - c0 + 1), row-major, zero on entry) the
+    cells of the box joined to (sr, sc) by a free path as short as the octile distance:
+    a path that only takes steps that keep it octile-short (along the longer axis, or
+    diagonal with both side cells free). Swept one quadrant at a time outward from
+    (sr, sc), so each cell looks only at neighbours already decided. ``dist`` < 0 marks
+    obstacles. A row of a quadrant is taken in three parts, so that no cell compares its
+    offsets: nearer the site's column than its row (reached from the row before), on the
+    diagonal, and beyond it (from the cell before). A row looks only at the offsets from
+    the site's column that the row before reached (lo to hi, and one more), and at those
+    its own cells reach beyond; a row that reaches none ends the quadrant: the rest of
+    the box, walled off, is never read (on maps dense with corners most of a cell's box).
+    Indices are cast to unsigned where they are used: no check for a negative index."""
     width = c1 - c0 + 1
     for sgr in (-1, 1):
         for sgc in (-1, 1):
             r = sr
             end = c1 if sgc > 0 else c0            # the quadrant's last column
             span = (end - sc) * sgc                # its columns beyond sc
+            lo = 0
+            hi = -1
             while r0 <= r <= r1:
                 a = abs(r - sr)
                 row = (r - r0) * width - c0
@@ -39,42 +44,61 @@ def octile_reach(dist, pw, sr, sc, r0, r1, c0, c1, reach):
                 beside = base - sgr * pw    # the same row of the map one step nearer sr
                 if a == 0:
                     # the site's row: the site, then each cell from the one before it
-                    ok = 1 if dist[np.uint64(base + sc)] >= 0 else 0
-                    reach[np.uint64(row + sc)] = ok
+                    if dist[np.uint64(base + sc)] < 0:
+                        break
+                    reach[np.uint64(row + sc)] = 1
+                    hi = 0
                     for b in range(1, span + 1):
                         c = sc + sgc * b
-                        if ok and dist[np.uint64(base + c)] < 0:
-                            ok = 0
-                        reach[np.uint64(row + c)] = ok
-                else:
-                    # b < a: from the cell one row nearer (the corner rule for b > 0)
-                    for b in range(0, min(a - 1, span) + 1):
-                        c = sc + sgc * b
-                        ok = 0
-                        if dist[np.uint64(base + c)] >= 0:
-                            ok = reach[np.uint64(toward + c)]
-                            if not ok and b > 0 and reach[np.uint64(toward + c - sgc)]:
-                                if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
-                                    ok = 1
-                        reach[np.uint64(row + c)] = ok
-                    # b == a: the diagonal step only
-                    if a <= span:
-                        c = sc + sgc * a
-                        ok = 0
-                        if dist[np.uint64(base + c)] >= 0 and reach[np.uint64(toward + c - sgc)]:
+                        if dist[np.uint64(base + c)] < 0:
+                            break
+                        reach[np.uint64(row + c)] = 1
+                        hi = b
+                    r += sgr
+                    continue
+                new_lo = span + 1
+                new_hi = -1
+                # b < a: from the cell one row nearer (the corner rule for b > 0)
+                for b in range(lo, min(a - 1, span, hi + 1) + 1):
+                    c = sc + sgc * b
+                    ok = 0
+                    if dist[np.uint64(base + c)] >= 0:
+                        ok = reach[np.uint64(toward + c)]
+                        if not ok and b > 0 and reach[np.uint64(toward + c - sgc)]:
                             if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
                                 ok = 1
-                        reach[np.uint64(row + c)] = ok
-                    # b > a: from the cell before in the row (the corner rule too)
-                    for b in range(a + 1, span + 1):
-                        c = sc + sgc * b
-                        ok = 0
-                        if dist[np.uint64(base + c)] >= 0:
-                            ok = reach[np.uint64(row + c - sgc)]
-                            if not ok and reach[np.uint64(toward + c - sgc)]:
-                                if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
-                                    ok = 1
-                        reach[np.uint64(row + c)] = ok
+                    if ok:
+                        reach[np.uint64(row + c)] = 1
+                        new_lo = min(new_lo, b)
+                        new_hi = b
+                # b == a: the diagonal step only
+                if a <= span and lo + 1 <= a <= hi + 1:
+                    c = sc + sgc * a
+                    if dist[np.uint64(base + c)] >= 0 and reach[np.uint64(toward + c - sgc)]:
+                        if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
+                            reach[np.uint64(row + c)] = 1
+                            new_lo = min(new_lo, a)
+                            new_hi = a
+                # b > a: from the cell before in the row (the corner rule too); past hi the
+                # row before reaches nothing, so a cell not reached ends the row
+                for b in range(max(a + 1, lo + 1), span + 1):
+                    c = sc + sgc * b
+                    ok = 0
+                    if dist[np.uint64(base + c)] >= 0:
+                        ok = reach[np.uint64(row + c - sgc)]
+                        if not ok and reach[np.uint64(toward + c - sgc)]:
+                            if dist[np.uint64(beside + c)] >= 0 and dist[np.uint64(base + c - sgc)] >= 0:
+                                ok = 1
+                    if ok:
+                        reach[np.uint64(row + c)] = 1
+                        new_lo = min(new_lo, b)
+                        new_hi = b
+                    elif b > hi:
+                        break
+                if new_hi < 0:
+                    break
+                lo = new_lo
+                hi = new_hi
                 r += sgr
 
 
@@ -112,7 +136,7 @@ def refill(dist, labels, pw, shift, boxes, moved, new_cells, marks, out_cells):
         c0 = min(boxes[k, 2], sc)
         c1 = max(boxes[k, 3], sc)
         width = c1 - c0 + 1
-        reach = np.empty((r1 - r0 + 1) * width, dtype=np.uint8)
+        reach = np.zeros((r1 - r0 + 1) * width, dtype=np.uint8)
         octile_reach(dist, pw, sr, sc, r0, r1, c0, c1, reach)
         own = np.int32(k)
         for r in range(boxes[k, 0], boxes[k, 1] + 1):

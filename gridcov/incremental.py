@@ -41,7 +41,7 @@ import sys
 import numpy as np
 
 from . import config, halves
-from ._kernels import common, dijkstra, incremental, reduce, search
+from ._kernels import common, dijkstra, incremental, publish, reduce, search
 from ._parallel import map_tasks, worker_count
 from .moments import aligned_row_chunks, chunk_sums, combined
 from ._validate import readonly
@@ -118,18 +118,10 @@ class IncrementalPartition:
                             zip(groups, self._marks, rooms))
         listed = [room[:n] for room, (_, n) in zip(rooms, results)]
         holes = sum(r[0] for r in results)
-        new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
-        taken = self._labels[new_sites]      # a site on a cell another label held: it changes too
-        incremental.place_moved(self._dist, self._labels, new_sites, np.flatnonzero(moved).astype(np.int32))
-        # a cell both threads list is harmless: a second seed pops and lowers nothing
-        found = np.concatenate(listed + [new_sites])
-        found = found[self._labels[found] >= 0]   # listed, then made a hole
-        n = len(found)
-        seeds = np.empty(n, dtype=np.int64)
-        keys = np.empty(n, dtype=np.int64)
-        incremental.sort_by_bucket(found, self._dist, self._shift, seeds, keys)
         n_sites = len(cells)
         affected = np.zeros(n_sites, dtype=np.uint8)
+        seeds, keys = incremental.place_and_seed(self._dist, self._labels, self._shift, pw, moved, cells, listed[0],
+                                                 listed[1] if len(listed) > 1 else listed[0][:0], affected)
         gained = np.empty((n_sites, 4), dtype=np.int64)
         gained[:, 0::2] = np.iinfo(np.int64).max
         gained[:, 1::2] = -1
@@ -137,18 +129,13 @@ class IncrementalPartition:
                            np.zeros((2, 1)), np.zeros((1, 2)), False,
                            capacity=max(4096, 16 * (h + w)), affected=affected, gained=gained)
         self._holes_per_cell = holes / max(moved_cells, 1.0)
-        affected[taken[taken >= 0]] = 1
-        changed = np.flatnonzero(moved | (affected > 0))
-        regions = self._regions(last, changed, moved, cells, gained)
-        self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
-                            "seeds": int(n), "labels_redone": len(changed)}
         # the cells that changed: all of a moved robot's (its distances), and those the queue
         # gave to the others (what they lost, another label gained)
-        top = np.iinfo(np.int64).max
-        given = gained[changed]
-        given = np.where(given == top, top, given - 1)
-        boxes = np.where(moved[changed][:, None], regions, given)
-        return self._publish(pts, cells, snapped, changed=boxes[boxes[:, 1] >= 0], redo=(changed, regions))
+        changed, regions, stale = incremental.changed_boxes(np.ascontiguousarray(last.moments_and_boxes[1]), gained,
+                                                            moved, cells, affected)
+        self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
+                            "seeds": len(seeds), "labels_redone": len(changed)}
+        return self._publish(pts, cells, snapped, changed=stale, redo=(changed, regions))
 
     def restore(self, part: Partition) -> None:
         """Start the next update from ``part``, a partition this object published: a search
@@ -193,22 +180,6 @@ class IncrementalPartition:
                 np.copyto(spare[name], source)
                 spare[name].flags.writeable = False
             spare["stale"] = []
-
-    @staticmethod
-    def _regions(last: Partition, changed, moved, cells, gained) -> np.ndarray:
-        """(len(changed), 4) map boxes (min row, max row, min col, max col) holding every
-        cell of each changed label before the update and after it: its old cell's box,
-        the cells the queue gave it, and its new site's cell if it moved."""
-        top = np.iinfo(np.int64).max
-        old = last.moments_and_boxes[1][changed]
-        got = gained[changed]
-        got = np.where(got == top, top, got - 1)        # padded rows and columns to the map's
-        # each moved label's new site cell, as a box (row, row, col, col); empty otherwise
-        site = np.where(moved[changed][:, None], cells[changed][:, [0, 0, 1, 1]], [top, -1, top, -1])
-        regions = np.empty_like(old)
-        regions[:, 0::2] = np.minimum(np.minimum(old[:, 0::2], got[:, 0::2]), site[:, 0::2])
-        regions[:, 1::2] = np.maximum(np.maximum(old[:, 1::2], got[:, 1::2]), site[:, 1::2])
-        return regions
 
     def _moments_of(self, changed, regions):
         """The new partition's moments: the last ones, with the changed labels' rows redone
@@ -293,7 +264,7 @@ class IncrementalPartition:
             work = _area(stale) + config.MOMENTS_BOX_COST * _area(redo[1])
             if work <= config.PUBLISH_WHOLE_CELLS * h * w:
                 if len(stale):
-                    incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
+                    publish.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
                                              labels, w + 2, stale, self._spans)
                 return self._moments_of(*redo)
         return self._whole_pass(dist, labels, n_sites)
@@ -312,11 +283,11 @@ class IncrementalPartition:
         flat_density = np.ascontiguousarray(self.density).reshape(-1)
         if key_bits is None:
             def task(chunks):
-                incremental.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2, edges, chunks,
+                publish.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2, edges, chunks,
                                            self._spans, dist, labels, sums, bbox)
         else:
             def task(chunks):
-                incremental.publish_key_chunks(self._dist, key_bits, self._labels, scale, flat_density, w, w + 2,
+                publish.publish_key_chunks(self._dist, key_bits, self._labels, scale, flat_density, w, w + 2,
                                                edges, chunks, self._spans, dist, labels, sums, bbox)
         map_tasks(task, shares if worker_count() >= 2 else [np.arange(n_chunks)])
         return combined(list(zip(sums, bbox)))
@@ -404,14 +375,10 @@ def _area(boxes: np.ndarray) -> int:
 def _halves(moved: np.ndarray, boxes: np.ndarray) -> list:
     """The moved robots in one group, or two of about equal bounding-box area when both
     cores are there and the work is worth a second thread."""
-    area = np.where(moved, (boxes[:, 1] - boxes[:, 0] + 1) * (boxes[:, 3] - boxes[:, 2] + 1), 0)
-    area[boxes[:, 1] < 0] = 0
-    if worker_count() < 2 or area.sum() < config.SPLIT_MIN_CELLS // 4:
+    if worker_count() < 2:
         return [moved]
-    order = np.flatnonzero(moved)
-    cut = order[np.searchsorted(np.cumsum(area[order]), area.sum() / 2)]
-    first = moved & (np.arange(len(moved)) <= cut)
-    return [first, moved & ~first]
+    first, second = incremental.split_moved(moved, boxes, config.SPLIT_MIN_CELLS // 4)
+    return [first, second] if second.any() else [first]
 
 
 __all__ = ["IncrementalPartition", "SiteDistances"]

@@ -3,6 +3,7 @@
 State: the fixed-point ``dist`` and ``labels`` of the previous partition (see
 dijkstra.py). After ``refill`` the queue in dijkstra.grow, run from the
 frontier with ``push_ties``, yields exactly the partition a fresh computation gives.
+Publishing the result: gridcov._kernels.publish.
 """
 
 from __future__ import annotations
@@ -198,6 +199,113 @@ def place_moved(dist, labels, new_sites, moved_labels):
 
 
 @nb.njit(cache=True, nogil=True)
+def split_moved(moved, boxes, min_area):
+    """The moved sites as two groups of about equal bounding-box area (``boxes``: min
+    row, max row, min col, max col; -1 when empty): (first, second), the second all
+    False when their total area is below ``min_area``."""
+    n = moved.shape[0]
+    area = np.zeros(n, dtype=np.int64)
+    total = 0
+    for k in range(n):
+        if moved[k] and boxes[k, 1] >= 0:
+            area[k] = (boxes[k, 1] - boxes[k, 0] + 1) * (boxes[k, 3] - boxes[k, 2] + 1)
+            total += area[k]
+    first = moved.copy()
+    second = np.zeros(n, dtype=np.bool_)
+    if total < min_area:
+        return first, second
+    acc = 0
+    cut = n
+    for k in range(n):
+        if moved[k]:
+            acc += area[k]
+            if acc >= total / 2:
+                cut = k
+                break
+    for k in range(cut + 1, n):
+        if moved[k]:
+            first[k] = False
+            second[k] = True
+    return first, second
+
+
+@nb.njit(cache=True, nogil=True)
+def place_and_seed(dist, labels, shift, pw, moved, cells, first, second, affected):
+    """After ``refill``: mark in ``affected`` the labels that held a moved site's new
+    cell (it changes too), place the moved sites there (``place_moved``), and return the
+    queue's seeds and keys: the cells ``first`` and ``second`` list (refill's two
+    threads; a cell both list is harmless, a second seed pops and lowers nothing) and the
+    new cells, those still labelled (a listed cell may have been made a hole), sorted by
+    bucket as ``sort_by_bucket`` sorts them."""
+    n_moved = 0
+    for k in range(moved.shape[0]):
+        if moved[k]:
+            n_moved += 1
+    sites = np.empty(n_moved, dtype=np.int64)
+    ks = np.empty(n_moved, dtype=np.int32)
+    j = 0
+    for k in range(moved.shape[0]):
+        if moved[k]:
+            sites[j] = (cells[k, 0] + 1) * pw + cells[k, 1] + 1
+            ks[j] = k
+            held = labels[sites[j]]
+            if held >= 0:
+                affected[held] = 1
+            j += 1
+    place_moved(dist, labels, sites, ks)
+    found = np.empty(first.shape[0] + second.shape[0] + n_moved, dtype=np.int64)
+    n = 0
+    for part in (first, second, sites):
+        for j in range(part.shape[0]):
+            v = part[j]
+            if labels[v] >= 0:
+                found[n] = v
+                n += 1
+    seeds = np.empty(n, dtype=np.int64)
+    keys = np.empty(n, dtype=np.int64)
+    sort_by_bucket(found[:n], dist, shift, seeds, keys)
+    return seeds, keys
+
+
+@nb.njit(cache=True, nogil=True)
+def changed_boxes(old, gained, moved, cells, affected):
+    """After the queue: the labels that changed (moved, or ``affected``), each one's
+    region (map box holding all its cells before and after: its old box ``old``, the
+    padded box the queue gave it ``gained``, its new site's cell if it moved) and the
+    boxes whose cells changed (a moved label's region, else what it gained), the empty
+    ones left out."""
+    top = np.iinfo(np.int64).max
+    n = 0
+    for k in range(moved.shape[0]):
+        if moved[k] or affected[k]:
+            n += 1
+    changed = np.empty(n, dtype=np.int64)
+    regions = np.empty((n, 4), dtype=np.int64)
+    stale = np.empty((n, 4), dtype=np.int64)
+    j = 0
+    m = 0
+    for k in range(moved.shape[0]):
+        if not (moved[k] or affected[k]):
+            continue
+        changed[j] = k
+        for q in range(4):
+            got = top if gained[k, q] == top else gained[k, q] - 1   # padded to the map's
+            if moved[k]:
+                site = cells[k, q // 2]
+            else:
+                site = top if q % 2 == 0 else -1
+            if q % 2 == 0:
+                regions[j, q] = min(min(old[k, q], got), site)
+            else:
+                regions[j, q] = max(max(old[k, q], got), site)
+            stale[m, q] = regions[j, q] if moved[k] else got
+        if stale[m, 1] >= 0:
+            m += 1
+        j += 1
+    return changed, regions, stale[:m]
+
+
+@nb.njit(cache=True, nogil=True)
 def sort_by_bucket(cells, dist, shift, out_cells, out_keys):
     """Counting sort of cells by bucket (distance >> shift); within a bucket the order
     of ``cells`` is kept. The queue needs only bucket order."""
@@ -216,156 +324,3 @@ def sort_by_bucket(cells, dist, shift, out_cells, out_keys):
         out_cells[counts[b]] = v
         out_keys[counts[b]] = dist[v]
         counts[b] += 1
-
-
-@nb.njit(cache=True, nogil=True)
-def to_metres_in(dist, labels, resolution, shift, out_dist, out_labels, pw, boxes, spans):
-    """Float metres (inf where unlabelled) and a copy of the labels on the cells of some
-    boxes (min row, max row, min col, max col of the map; they may overlap), within
-    each row's span of free cells (``spans``: first, last column; the cells outside
-    never change): what changed since ``out_dist``/``out_labels`` were written."""
-    scale = resolution / 2.0 ** shift
-    for b in range(boxes.shape[0]):
-        for r in range(boxes[b, 0], boxes[b, 1] + 1):
-            base = np.uint64((r + 1) * pw + 1)
-            c0 = max(boxes[b, 2], spans[r, 0])
-            c1 = min(boxes[b, 3], spans[r, 1])
-            for i in range(base + np.uint64(c0), base + np.uint64(c1 + 1)):   # c0 >= 0, c1 >= -1
-                lab = labels[i]
-                out_labels[i] = lab
-                out_dist[i] = np.float64(dist[i]) * scale if lab >= 0 else np.inf
-
-
-@nb.njit(cache=True, nogil=True)
-def publish_rows(dist, labels, scale, flat_density, w, pw, row_start, row_stop, spans, out_dist, out_labels, sums,
-                 bbox):
-    """``to_metres_in`` on map rows [row_start, row_stop) within their spans, and the
-    moments of ``reduce.accumulate_moments`` over them, in one pass. A label's run of
-    cells along a row is summed in registers, loaded from and stored back to ``sums``:
-    the same additions in the same order as accumulate_moments, so the same bits,
-    without a store and reload per cell; its box is widened once per run. Each cell is
-    converted, copied and summed in one visit (a conversion loop and then a summing
-    loop over each row took 2.4x as long on office 2048^2, measured).
-    ``flat_density``: the (H, W) density raveled, W = ``w`` (flat unsigned indices: no
-    negative-index checks)."""
-    for r in range(row_start, row_stop):
-        base = np.uint64((r + 1) * pw + 1)
-        row = np.uint64(r * w)
-        c = spans[r, 0]
-        stop = spans[r, 1] + 1
-        while c < stop:
-            i = base + np.uint64(c)
-            k = labels[i]
-            if k < 0:
-                out_labels[i] = k
-                out_dist[i] = np.inf
-                c += 1
-                continue
-            run = c
-            s0 = sums[k, 0]
-            s1 = sums[k, 1]
-            s2 = sums[k, 2]
-            s3 = sums[k, 3]
-            s4 = sums[k, 4]
-            while c < stop:
-                i = base + np.uint64(c)
-                if labels[i] != k:
-                    break
-                d = np.float64(dist[i]) * scale
-                out_labels[i] = k
-                out_dist[i] = d
-                phi = flat_density[row + np.uint64(c)]
-                s0 += 1.0
-                s1 += phi
-                s2 += phi * r
-                s3 += phi * c
-                s4 += phi * d * d
-                c += 1
-            sums[k, 0] = s0
-            sums[k, 1] = s1
-            sums[k, 2] = s2
-            sums[k, 3] = s3
-            sums[k, 4] = s4
-            bbox[k, 0] = min(bbox[k, 0], r)
-            bbox[k, 1] = max(bbox[k, 1], r)
-            bbox[k, 2] = min(bbox[k, 2], run)
-            bbox[k, 3] = max(bbox[k, 3], c - 1)
-
-
-@nb.njit(cache=True, nogil=True)
-def publish_key_rows(keys, bits, labels, scale, flat_density, w, pw, row_start, row_stop, spans, out_dist,
-                     out_labels, sums, bbox):
-    """``publish_rows`` from the keys of a fresh partition (gridcov._kernels.keyed),
-    which it also splits, in the same visit, into the fixed-point state (``keys`` become
-    the distances, in place, and ``labels`` the labels): the same sums, bit for bit.
-    Cells outside the rows' spans are obstacles, whose keys are the state's already (-1);
-    there ``labels``, ``out_labels`` and ``out_dist`` must hold -1, -1 and inf."""
-    mask = (np.int64(1) << bits) - 1
-    for r in range(row_start, row_stop):
-        base = np.uint64((r + 1) * pw + 1)
-        row = np.uint64(r * w)
-        c = spans[r, 0]
-        stop = spans[r, 1] + 1
-        while c < stop:
-            i = base + np.uint64(c)
-            key = keys[i]
-            if key < 0 or key == UNREACHED:
-                labels[i] = -1
-                out_labels[i] = -1
-                out_dist[i] = np.inf
-                c += 1
-                continue
-            k = np.int32(key & mask)
-            run = c
-            s0 = sums[k, 0]
-            s1 = sums[k, 1]
-            s2 = sums[k, 2]
-            s3 = sums[k, 3]
-            s4 = sums[k, 4]
-            while c < stop:
-                i = base + np.uint64(c)
-                key = keys[i]
-                if key < 0 or key == UNREACHED or np.int32(key & mask) != k:
-                    break
-                fixed = key >> bits
-                keys[i] = fixed
-                labels[i] = k
-                d = np.float64(fixed) * scale
-                out_labels[i] = k
-                out_dist[i] = d
-                phi = flat_density[row + np.uint64(c)]
-                s0 += 1.0
-                s1 += phi
-                s2 += phi * r
-                s3 += phi * c
-                s4 += phi * d * d
-                c += 1
-            sums[k, 0] = s0
-            sums[k, 1] = s1
-            sums[k, 2] = s2
-            sums[k, 3] = s3
-            sums[k, 4] = s4
-            bbox[k, 0] = min(bbox[k, 0], r)
-            bbox[k, 1] = max(bbox[k, 1], r)
-            bbox[k, 2] = min(bbox[k, 2], run)
-            bbox[k, 3] = max(bbox[k, 3], c - 1)
-
-
-@nb.njit(cache=True, nogil=True)
-def publish_key_chunks(keys, bits, labels, scale, flat_density, w, pw, edges, chunks, spans, out_dist, out_labels,
-                       sums, bbox):
-    """``publish_key_rows`` on the row chunks ``chunks`` (see ``publish_chunks``)."""
-    for j in chunks:
-        publish_key_rows(keys, bits, labels, scale, flat_density, w, pw, edges[j], edges[j + 1], spans, out_dist,
-                         out_labels, sums[j], bbox[j])
-
-
-@nb.njit(cache=True, nogil=True)
-def publish_chunks(dist, labels, scale, flat_density, w, pw, edges, chunks, spans, out_dist, out_labels, sums,
-                   bbox):
-    """``publish_rows`` on the row chunks ``chunks`` (chunk j: map rows edges[j] to
-    edges[j + 1]), each summed into its own ``sums[j]``, ``bbox[j]`` (zero and empty
-    on entry): one call per thread, no Python in between."""
-    for j in chunks:
-        publish_rows(dist, labels, scale, flat_density, w, pw, edges[j], edges[j + 1], spans, out_dist, out_labels,
-                     sums[j], bbox[j])

@@ -19,7 +19,8 @@ on many random runs). Only the Dijkstra engine updates this way; fast marching v
 depend on the marching order and are always recomputed.
 
 When the moved robots' cells and the expected holes make up most of the map, a fresh
-partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``).
+partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``): the keys
+of geodesic_voronoi's queue, split into the state in the pass that publishes them.
 
 What the new partition carries is also redone where something changed only, so that a
 step on a converging tail costs what changed, not the map. The queue records which
@@ -97,8 +98,12 @@ class IncrementalPartition:
             self.last_update = {"mode": "same", "moved": 0}
             return self._publish(pts, cells, snapped, reuse=last)
         moved_cells = float(last.area[moved].sum() / grid.cell_area)
-        if moved_cells * (1 + 2 * self._holes_per_cell) > config.INCREMENTAL_MAX_WORK * grid.free_count:
-            return self._fresh(pts, cells, snapped, int(moved.sum()))
+        # the cells an update would redo (moved cells, twice the holes expected), per free cell
+        work = moved_cells * (1 + 2 * self._holes_per_cell) / grid.free_count
+        if work > config.INCREMENTAL_MAX_WORK:
+            part = self._fresh(pts, cells, snapped, int(moved.sum()))
+            self.last_update["work"] = work
+            return part
         h, w = grid.shape
         pw = w + 2
         boxes = np.ascontiguousarray(last.bounding_boxes, dtype=np.int64)
@@ -134,7 +139,8 @@ class IncrementalPartition:
         changed, regions, stale = incremental.changed_boxes(np.ascontiguousarray(last.moments_and_boxes[1]), gained,
                                                             moved, cells, affected)
         self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
-                            "seeds": len(seeds), "labels_redone": len(changed)}
+                            "seeds": len(seeds), "labels_redone": len(changed),
+                            "work": work}
         return self._publish(pts, cells, snapped, changed=stale, redo=(changed, regions))
 
     def restore(self, part: Partition) -> None:

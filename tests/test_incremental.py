@@ -63,7 +63,9 @@ def test_random_walks_match_fresh_partitions(work_limit, seed, n, p_free, jump):
         positions = np.where(grid.is_free(new)[:, None], new, positions)
 
 
-def test_real_map_walk_matches_and_reports():
+def test_real_map_walk_matches_and_reports(monkeypatch):
+    # every robot changes cell every step: past the default limit; updates all the same
+    monkeypatch.setattr(gridcov.config, "INCREMENTAL_MAX_WORK", float("inf"))
     grid = gridcov.load_map(MAPS / "office.yaml")
     team = gridcov.Coverage(grid, gridcov.start_positions(grid, 20, "random", seed=3), max_speed=0.2,
                             incremental=False, method="dijkstra")
@@ -73,7 +75,7 @@ def test_real_map_walk_matches_and_reports():
         assert_same(parts.update(team.positions), team.partition)
         modes.append(parts.last_update["mode"])
         team.step()
-    assert modes[0] == "full" and "incremental" in modes
+    assert modes == ["full"] + ["incremental"] * 11
 
 
 def test_fresh_partition_when_most_of_the_map_changes(monkeypatch):
@@ -87,7 +89,7 @@ def test_fresh_partition_when_most_of_the_map_changes(monkeypatch):
     assert parts.last_update["mode"] == "incremental"
     all_move = one_moves + 0.1                                    # the whole map
     assert_same(parts.update(all_move), gridcov.geodesic_voronoi(grid, all_move, method="dijkstra"))
-    assert parts.last_update == {"mode": "full", "moved": 4}
+    assert parts.last_update == {"mode": "full", "moved": 4, "work": 1.0}   # holes measured: none
 
 
 def test_standing_still_reuses_the_partition():
@@ -305,7 +307,7 @@ def test_an_update_where_every_robot_moved_is_fresh_before_holes_were_measured()
     parts = IncrementalPartition(grid)
     parts.update(start)
     parts.update(start + grid.resolution * 2.0)
-    assert parts.last_update == {"mode": "full", "moved": 16}
+    assert (parts.last_update["mode"], parts.last_update["moved"]) == ("full", 16)
     parts = IncrementalPartition(grid)
     parts.update(start)
     few = start.copy()

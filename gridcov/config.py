@@ -68,9 +68,9 @@ SPLIT_MIN_CELLS = 1 << 18
 #: redo (moved robots' cells, plus twice the cells expected to be regrown by the queue)
 #: exceed this many times the free cells (``last_update["work"]``). Measured with 64
 #: robots, one core for the queues: an update costs as much as a fresh partition at
-#: 0.8-1.0 on office 256^2 (whose fresh partition is cheapest per cell), 1.0 on Willow,
-#: 1.2 on Intel, and 1.3-1.7x it at 1.25-1.35. Results do not depend on it.
-INCREMENTAL_MAX_WORK = 1.1
+#: 0.8-1.2 on office 256^2 (whose fresh partition is cheapest per cell), 1.0-1.2 on
+#: Willow, 1.2 on Intel, and 1.2-1.7x it at 1.25-1.35. Results do not depend on it.
+INCREMENTAL_MAX_WORK = 1.2
 
 #: After an incremental update the published arrays and the moments are redone on the
 #: boxes that changed (one core) unless that work, counted as the stale cells plus

@@ -19,7 +19,8 @@ on many random runs). Only the Dijkstra engine updates this way; fast marching v
 depend on the marching order and are always recomputed.
 
 When the moved robots' cells and the expected holes make up most of the map, a fresh
-partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``).
+partition is faster and is computed instead (``config.INCREMENTAL_MAX_WORK``): the keys
+of geodesic_voronoi's queue, split into the state in the pass that publishes them.
 
 What the new partition carries is also redone where something changed only, so that a
 step on a converging tail costs what changed, not the map. The queue records which
@@ -40,14 +41,14 @@ import sys
 
 import numpy as np
 
-from . import config
-from ._kernels import common, dijkstra, incremental, reduce, search
+from . import config, halves
+from ._kernels import common, dijkstra, incremental, publish, reduce, search
 from ._parallel import map_tasks, worker_count
 from .moments import aligned_row_chunks, chunk_sums, combined
 from ._validate import readonly
 from .density import as_density
 from .grid import GridMap
-from .partition import Partition, dijkstra_state
+from .partition import Partition
 from .sites import prepare_sites
 
 
@@ -97,9 +98,12 @@ class IncrementalPartition:
             self.last_update = {"mode": "same", "moved": 0}
             return self._publish(pts, cells, snapped, reuse=last)
         moved_cells = float(last.area[moved].sum() / grid.cell_area)
-        if moved_cells * (1 + 2 * self._holes_per_cell) > config.INCREMENTAL_MAX_WORK * grid.free_count:
-            return self._fresh(pts, cells, snapped, int(moved.sum()))
-        self._own_state()
+        # the cells an update would redo (moved cells, twice the holes expected), per free cell
+        work = moved_cells * (1 + 2 * self._holes_per_cell) / grid.free_count
+        if work > config.INCREMENTAL_MAX_WORK:
+            part = self._fresh(pts, cells, snapped, int(moved.sum()))
+            self.last_update["work"] = work
+            return part
         h, w = grid.shape
         pw = w + 2
         boxes = np.ascontiguousarray(last.bounding_boxes, dtype=np.int64)
@@ -119,18 +123,10 @@ class IncrementalPartition:
                             zip(groups, self._marks, rooms))
         listed = [room[:n] for room, (_, n) in zip(rooms, results)]
         holes = sum(r[0] for r in results)
-        new_sites = common.padded_index(cells[moved, 0], cells[moved, 1], w)
-        taken = self._labels[new_sites]      # a site on a cell another label held: it changes too
-        incremental.place_moved(self._dist, self._labels, new_sites, np.flatnonzero(moved).astype(np.int32))
-        # a cell both threads list is harmless: a second seed pops and lowers nothing
-        found = np.concatenate(listed + [new_sites])
-        found = found[self._labels[found] >= 0]   # listed, then made a hole
-        n = len(found)
-        seeds = np.empty(n, dtype=np.int64)
-        keys = np.empty(n, dtype=np.int64)
-        incremental.sort_by_bucket(found, self._dist, self._shift, seeds, keys)
         n_sites = len(cells)
         affected = np.zeros(n_sites, dtype=np.uint8)
+        seeds, keys = incremental.place_and_seed(self._dist, self._labels, self._shift, pw, moved, cells, listed[0],
+                                                 listed[1] if len(listed) > 1 else listed[0][:0], affected)
         gained = np.empty((n_sites, 4), dtype=np.int64)
         gained[:, 0::2] = np.iinfo(np.int64).max
         gained[:, 1::2] = -1
@@ -138,18 +134,14 @@ class IncrementalPartition:
                            np.zeros((2, 1)), np.zeros((1, 2)), False,
                            capacity=max(4096, 16 * (h + w)), affected=affected, gained=gained)
         self._holes_per_cell = holes / max(moved_cells, 1.0)
-        affected[taken[taken >= 0]] = 1
-        changed = np.flatnonzero(moved | (affected > 0))
-        regions = self._regions(last, changed, moved, cells, gained)
-        self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
-                            "seeds": int(n), "labels_redone": len(changed)}
         # the cells that changed: all of a moved robot's (its distances), and those the queue
         # gave to the others (what they lost, another label gained)
-        top = np.iinfo(np.int64).max
-        given = gained[changed]
-        given = np.where(given == top, top, given - 1)
-        boxes = np.where(moved[changed][:, None], regions, given)
-        return self._publish(pts, cells, snapped, changed=boxes[boxes[:, 1] >= 0], redo=(changed, regions))
+        changed, regions, stale = incremental.changed_boxes(np.ascontiguousarray(last.moments_and_boxes[1]), gained,
+                                                            moved, cells, affected)
+        self.last_update = {"mode": "incremental", "moved": int(moved.sum()), "holes": int(holes),
+                            "seeds": len(seeds), "labels_redone": len(changed),
+                            "work": work}
+        return self._publish(pts, cells, snapped, changed=stale, redo=(changed, regions))
 
     def restore(self, part: Partition) -> None:
         """Start the next update from ``part``, a partition this object published: a search
@@ -161,7 +153,6 @@ class IncrementalPartition:
             raise ValueError("part: expected a Dijkstra partition of this map and density")
         if part is self._last:
             return
-        self._own_state()
         labels, metres = part.flat_labels, part.flat_distance
         h, w = self.grid.shape
         journal = self._journal
@@ -196,22 +187,6 @@ class IncrementalPartition:
                 spare[name].flags.writeable = False
             spare["stale"] = []
 
-    @staticmethod
-    def _regions(last: Partition, changed, moved, cells, gained) -> np.ndarray:
-        """(len(changed), 4) map boxes (min row, max row, min col, max col) holding every
-        cell of each changed label before the update and after it: its old cell's box,
-        the cells the queue gave it, and its new site's cell if it moved."""
-        top = np.iinfo(np.int64).max
-        old = last.moments_and_boxes[1][changed]
-        got = gained[changed]
-        got = np.where(got == top, top, got - 1)        # padded rows and columns to the map's
-        # each moved label's new site cell, as a box (row, row, col, col); empty otherwise
-        site = np.where(moved[changed][:, None], cells[changed][:, [0, 0, 1, 1]], [top, -1, top, -1])
-        regions = np.empty_like(old)
-        regions[:, 0::2] = np.minimum(np.minimum(old[:, 0::2], got[:, 0::2]), site[:, 0::2])
-        regions[:, 1::2] = np.maximum(np.maximum(old[:, 1::2], got[:, 1::2]), site[:, 1::2])
-        return regions
-
     def _moments_of(self, changed, regions):
         """The new partition's moments: the last ones, with the changed labels' rows redone
         over their regions alone, bit for bit what a fresh computation gives (see
@@ -224,33 +199,30 @@ class IncrementalPartition:
         return sums, boxes
 
     def _fresh(self, pts, cells, snapped, moved: int) -> Partition:
-        dist, labels, _, self._shift = dijkstra_state(self.grid, pts, cells)
-        # the new state is turned into metres in place and published, as geodesic_voronoi
-        # does (no copy); an incremental update after it gets it back (see _own_state)
-        self._dist = self._labels = None
+        """A fresh partition as geodesic_voronoi computes it (its keys, see halves), whose
+        one pass over the map splits the keys into the state, writes the published arrays
+        and sums the moments."""
+        grid = self.grid
+        self._shift = dijkstra.fixed_point_shift(grid.free_count)
         self.last_update = {"mode": "full", "moved": moved}
-        return self._publish(pts, cells, snapped, fresh=(dist, labels))
-
-    def _own_state(self) -> None:
-        """The fixed-point state of the last partition, when its arrays were published in
-        place (after a fresh partition): the labels copied, the distances rebuilt from
-        the metres (exactly; see _kernels.incremental.fixed_point_state)."""
-        if self._dist is not None:
-            return
-        last = self._last
-        self._labels = last.flat_labels.copy()
-        self._dist = np.empty(len(self._labels), dtype=np.int64)
-        incremental.fixed_point_state(last.flat_distance, self._labels, self.grid.free,
-                                      self.grid.resolution / 2.0 ** self._shift, self.grid.shape[1] + 2, self._dist)
+        keys = halves.fresh_keys(grid, cells, self._shift)
+        if keys is None:    # distances beyond the keys: the plain queue's state
+            self._dist, self._labels = halves.plain_state(grid.free, cells, self._shift)
+            return self._publish(pts, cells, snapped)
+        if self._labels is None:   # -1 outside the spans for good
+            self._labels = np.full(len(keys[0]), -1, dtype=np.int32)
+        self._dist = keys[0]
+        return self._publish(pts, cells, snapped, key_bits=keys[1])
 
     def _publish(self, pts, cells, snapped, reuse: Partition | None = None, changed=None,
-                 redo=None, fresh=None) -> Partition:
+                 redo=None, key_bits: int | None = None) -> Partition:
         """The new Partition. Its flat arrays: the last partition's when nothing moved;
         else a buffer no one holds any more (that of a partition two updates back, say),
         brought up to date on the boxes ``changed`` since it was written (all of it after
-        a fresh partition); else new ones. Its moments: the last ones with the labels and
-        regions of ``redo`` summed again, or (after a fresh partition, or when the boxes
-        to redo cost more than the map) summed over the map while it is converted."""
+        a fresh partition, ``changed`` None); else new ones. Its moments: the last ones
+        with the labels and regions of ``redo`` summed again, or (after a fresh partition,
+        or when the boxes to redo cost more than the map) summed over the map while it is
+        converted. ``key_bits``: the state's distances are a fresh partition's keys."""
         if reuse is not None:
             labels, dist = reuse.flat_labels, reuse.flat_distance
             moments = reuse.moments_and_boxes
@@ -260,15 +232,9 @@ class IncrementalPartition:
                     held["stale"] = None if changed is None else held["stale"] + [changed]
             if self._journal is not None and self._journal["boxes"] is not None:
                 self._journal["boxes"] = None if changed is None else self._journal["boxes"] + [changed]
-            if fresh is not None:
-                labels, dist = fresh[1], fresh[0].view(np.float64)
-                moments = self._whole_pass(fresh[0], fresh[1], dist, labels, len(cells), outside=True)
-                pw = self.grid.shape[1] + 2
-                dist[:pw] = np.inf          # the padding rows
-                dist[-pw:] = np.inf
-            else:
-                labels, dist, stale = self._recycled_buffers()
-                moments = self._bring_up_to_date(labels, dist, stale, redo, len(cells))
+            labels, dist, stale = self._recycled_buffers()
+            moments = (self._whole_pass(dist, labels, len(cells), key_bits) if key_bits is not None
+                       else self._bring_up_to_date(labels, dist, stale, redo, len(cells)))
             readonly(labels)
             readonly(dist)
             # a view's views hold its base, not it: the fixed-point array under the metres
@@ -304,14 +270,15 @@ class IncrementalPartition:
             work = _area(stale) + config.MOMENTS_BOX_COST * _area(redo[1])
             if work <= config.PUBLISH_WHOLE_CELLS * h * w:
                 if len(stale):
-                    incremental.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
+                    publish.to_metres_in(self._dist, self._labels, self.grid.resolution, self._shift, dist,
                                              labels, w + 2, stale, self._spans)
                 return self._moments_of(*redo)
-        return self._whole_pass(self._dist, self._labels, dist, labels, n_sites, outside=False)
+        return self._whole_pass(dist, labels, n_sites)
 
-    def _whole_pass(self, state_dist, state_labels, dist, labels, n_sites: int, outside: bool):
+    def _whole_pass(self, dist, labels, n_sites: int, key_bits: int | None = None):
         """Write metres and labels from the fixed-point state over every row's free span
-        (``outside``: and inf beside it) and sum every label's moments, in one pass."""
+        and sum every label's moments, in one pass (``key_bits``: the state's distances
+        are keys, split into it in the same pass)."""
         # the moments' row chunks (fixed, for the bits), shared between the threads by
         # their free cells: one kernel call on each thread
         w = self.grid.shape[1]
@@ -320,10 +287,15 @@ class IncrementalPartition:
         sums, bbox = chunk_sums(n_sites, n_chunks)
         scale = self.grid.resolution / 2.0 ** self._shift
         flat_density = np.ascontiguousarray(self.density).reshape(-1)
-        map_tasks(lambda chunks: incremental.publish_chunks(state_dist, state_labels, scale, flat_density, w, w + 2,
-                                                            edges, chunks, self._spans, dist, labels, sums, bbox,
-                                                            outside),
-                  shares if worker_count() >= 2 else [np.arange(n_chunks)])
+        if key_bits is None:
+            def task(chunks):
+                publish.publish_chunks(self._dist, self._labels, scale, flat_density, w, w + 2, edges, chunks,
+                                           self._spans, dist, labels, sums, bbox)
+        else:
+            def task(chunks):
+                publish.publish_key_chunks(self._dist, key_bits, self._labels, scale, flat_density, w, w + 2,
+                                               edges, chunks, self._spans, dist, labels, sums, bbox)
+        map_tasks(task, shares if worker_count() >= 2 else [np.arange(n_chunks)])
         return combined(list(zip(sums, bbox)))
 
 
@@ -409,14 +381,10 @@ def _area(boxes: np.ndarray) -> int:
 def _halves(moved: np.ndarray, boxes: np.ndarray) -> list:
     """The moved robots in one group, or two of about equal bounding-box area when both
     cores are there and the work is worth a second thread."""
-    area = np.where(moved, (boxes[:, 1] - boxes[:, 0] + 1) * (boxes[:, 3] - boxes[:, 2] + 1), 0)
-    area[boxes[:, 1] < 0] = 0
-    if worker_count() < 2 or area.sum() < config.SPLIT_MIN_CELLS // 4:
+    if worker_count() < 2:
         return [moved]
-    order = np.flatnonzero(moved)
-    cut = order[np.searchsorted(np.cumsum(area[order]), area.sum() / 2)]
-    first = moved & (np.arange(len(moved)) <= cut)
-    return [first, moved & ~first]
+    first, second = incremental.split_moved(moved, boxes, config.SPLIT_MIN_CELLS // 4)
+    return [first, second] if second.any() else [first]
 
 
 __all__ = ["IncrementalPartition", "SiteDistances"]

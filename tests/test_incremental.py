@@ -63,7 +63,9 @@ def test_random_walks_match_fresh_partitions(work_limit, seed, n, p_free, jump):
         positions = np.where(grid.is_free(new)[:, None], new, positions)
 
 
-def test_real_map_walk_matches_and_reports():
+def test_real_map_walk_matches_and_reports(monkeypatch):
+    # every robot changes cell every step: past the default limit; updates all the same
+    monkeypatch.setattr(gridcov.config, "INCREMENTAL_MAX_WORK", float("inf"))
     grid = gridcov.load_map(MAPS / "office.yaml")
     team = gridcov.Coverage(grid, gridcov.start_positions(grid, 20, "random", seed=3), max_speed=0.2,
                             incremental=False, method="dijkstra")
@@ -73,7 +75,7 @@ def test_real_map_walk_matches_and_reports():
         assert_same(parts.update(team.positions), team.partition)
         modes.append(parts.last_update["mode"])
         team.step()
-    assert modes[0] == "full" and "incremental" in modes
+    assert modes == ["full"] + ["incremental"] * 11
 
 
 def test_fresh_partition_when_most_of_the_map_changes(monkeypatch):
@@ -87,7 +89,7 @@ def test_fresh_partition_when_most_of_the_map_changes(monkeypatch):
     assert parts.last_update["mode"] == "incremental"
     all_move = one_moves + 0.1                                    # the whole map
     assert_same(parts.update(all_move), gridcov.geodesic_voronoi(grid, all_move, method="dijkstra"))
-    assert parts.last_update == {"mode": "full", "moved": 4}
+    assert parts.last_update == {"mode": "full", "moved": 4, "work": 1.0}   # holes measured: none
 
 
 def test_standing_still_reuses_the_partition():
@@ -154,7 +156,7 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     """Oracle: scipy's Dijkstra from the site; a cell is marked exactly when its
     geodesic distance equals the octile (obstacle-free) distance."""
     rng = np.random.default_rng(seed)
-    h, w = rng.integers(1, 30, 2)
+    h, w = rng.integers(1, 60, 2)
     free = rng.random((h, w)) < rng.uniform(0.5, 1.0)
     sr, sc = rng.integers(0, h), rng.integers(0, w)
     free[sr, sc] = True
@@ -165,7 +167,7 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     octile = np.maximum(a, b) + (np.sqrt(2) - 1) * np.minimum(a, b)
     dist = np.full((h + 2) * (w + 2), -1, dtype=np.int64)
     dist.reshape(h + 2, w + 2)[1:-1, 1:-1][free] = 0
-    reach = np.empty(h * w, dtype=np.uint8)
+    reach = np.zeros(h * w, dtype=np.uint8)   # zero on entry
     octile_reach(dist, w + 2, sr, sc, 0, h - 1, 0, w - 1, reach)
     expected = np.isclose(exact, octile, rtol=1e-12)
     np.testing.assert_array_equal(reach.reshape(h, w).astype(bool), expected)
@@ -173,7 +175,7 @@ def test_octile_reach_marks_cells_whose_distance_is_octile(seed):
     # path never leaves the rectangle between its ends
     r0, r1 = rng.integers(0, sr + 1), rng.integers(sr, h)
     c0, c1 = rng.integers(0, sc + 1), rng.integers(sc, w)
-    boxed = np.empty((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.uint8)
+    boxed = np.zeros((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.uint8)
     octile_reach(dist, w + 2, sr, sc, r0, r1, c0, c1, boxed)
     np.testing.assert_array_equal(boxed.reshape(r1 - r0 + 1, c1 - c0 + 1).astype(bool),
                                   expected[r0:r1 + 1, c0:c1 + 1])
@@ -305,7 +307,7 @@ def test_an_update_where_every_robot_moved_is_fresh_before_holes_were_measured()
     parts = IncrementalPartition(grid)
     parts.update(start)
     parts.update(start + grid.resolution * 2.0)
-    assert parts.last_update == {"mode": "full", "moved": 16}
+    assert (parts.last_update["mode"], parts.last_update["moved"]) == ("full", 16)
     parts = IncrementalPartition(grid)
     parts.update(start)
     few = start.copy()

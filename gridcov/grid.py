@@ -21,6 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from . import config
+from ._kernels import coords
 from ._validate import as_cells, as_points, positive_number, readonly
 from .errors import CellLimitError, GridcovWarning, InputError, describe
 
@@ -31,9 +32,6 @@ _FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 MIN_RESOLUTION, MAX_RESOLUTION = 1e-12, 1e12
 #: Largest world coordinate (metres) of a map's corners.
 MAX_COORDINATE = 1e15
-# Cell indices beyond this are outside any map; clipping to it keeps the float -> int64
-# cast defined for points far away.
-_FAR_CELL = float(2 ** 62)
 
 
 def check_cell_limit(shape, name: str, max_cells: int | None = None) -> None:
@@ -247,14 +245,11 @@ class GridMap:
         grid are returned as they fall (use :meth:`contains` or :meth:`is_free`).
         """
         pts = as_points(xy, "xy", allow_empty=True)
-        h = self.shape[0]
-        if not np.isfinite(pts).all():
+        cells = np.empty(pts.shape, dtype=np.int64)
+        # points far away become +-inf on the way, and are clamped to coords.FAR_CELL
+        if not coords.world_to_cells(pts, *self._origin, self._resolution, self.shape[0], cells):
             raise InputError(f"xy: expected finite coordinates, got {describe(pts)} with NaN or inf")
-        with np.errstate(over="ignore"):  # points far away become +-inf, clipped below
-            col = np.floor((pts[:, 0] - self._origin[0]) / self._resolution)
-            row_from_bottom = np.floor((pts[:, 1] - self._origin[1]) / self._resolution)
-        rc = np.stack([h - 1 - row_from_bottom, col], axis=1)
-        return np.clip(rc, -_FAR_CELL, _FAR_CELL).astype(np.int64)
+        return cells
 
     def cell_to_world(self, rc) -> np.ndarray:
         """(N, 2) float64 world ``(x, y)`` of the centres of cells ``rc``."""

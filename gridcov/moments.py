@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import config
-from ._kernels import reduce
+from ._kernels import coords, reduce
 from ._parallel import map_chunks
 from .grid import GridMap
 
@@ -68,12 +68,10 @@ def combined(parts: list) -> tuple[np.ndarray, np.ndarray]:
 
 def centroids_from_moments(grid: GridMap, sums: np.ndarray) -> np.ndarray:
     """(N, 2) world mass centroids from cell_moments sums; NaN where the mass is 0."""
-    mass = sums[:, reduce.MASS]
-    out = np.full((len(sums), 2), np.nan)
-    has = mass > 0
-    row = sums[has, reduce.MASS_ROW] / mass[has]
-    col = sums[has, reduce.MASS_COL] / mass[has]
-    out[has] = grid.grid_to_world(np.column_stack([row, col]))
+    sums = np.ascontiguousarray(sums, dtype=np.float64)
+    out = np.empty((len(sums), 2))
+    ox, oy = grid.origin
+    coords.centroids(sums, reduce.MASS, reduce.MASS_ROW, reduce.MASS_COL, ox, oy, grid.resolution, grid.shape[0], out)
     return out
 
 

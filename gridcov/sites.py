@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 
+from ._kernels import coords
 from ._validate import as_points
 from .errors import GridcovWarning, InputError, SiteError, describe
 from .grid import GridMap
@@ -28,6 +29,9 @@ def prepare_sites(grid: GridMap, sites, *, snap: bool = False, name: str = "site
     if not isinstance(grid, GridMap):
         raise InputError(f"grid: expected a GridMap, got {describe(grid)}")
     pts = as_points(sites, name)
+    cells = np.empty(pts.shape, dtype=np.int64)
+    if coords.locate_free(pts, *grid.origin, grid.resolution, grid.free, cells):
+        return pts, cells, np.zeros(len(pts), dtype=bool)     # the common case, in one pass
     bad = ~np.isfinite(pts).all(axis=1)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])

@@ -66,20 +66,14 @@ def project_goals(grid: GridMap, labels_flat: np.ndarray, pw: int, row0: int, co
     """project_to_cells on flat padded labels of width ``pw`` (a window at (row0, col0)
     or the whole map), for robots whose cells carry ``robot_labels`` there; ``mass`` and
     ``bbox`` (map rows and columns) are per robot."""
-    wh = len(labels_flat) // pw - 2
-    goals = np.array(raw_goals, dtype=np.float64)
-    keep = ~((mass > 0) & np.isfinite(goals).all(axis=1))
-    goals[keep] = positions[keep]
-    local = grid.world_to_cell(goals) - [row0, col0]
-    inside = (local[:, 0] >= 0) & (local[:, 0] < wh) & (local[:, 1] >= 0) & (local[:, 1] < pw - 2)
-    own = np.zeros(len(goals), dtype=bool)
-    own[inside] = labels_flat[(local[inside, 0] + 1) * pw + local[inside, 1] + 1] == robot_labels[inside]
-    for i in np.flatnonzero(~own & ~keep):
-        pr, pc = grid.world_to_grid(goals[i])[0]
-        flat = motion.nearest_cell_of_label(labels_flat, pw, robot_labels[i], bbox[i, 0] - row0,
-                                            bbox[i, 1] - row0, bbox[i, 2] - col0, bbox[i, 3] - col0,
-                                            pr, pc, row0, col0)
-        goals[i] = grid.cell_to_world([[flat // pw - 1 + row0, flat % pw - 1 + col0]])[0]
+    raw = np.ascontiguousarray(raw_goals, dtype=np.float64).reshape(-1, 2)
+    goals = np.empty_like(raw)
+    ox, oy = grid.origin
+    if not motion.project_all(labels_flat, pw, row0, col0, np.ascontiguousarray(robot_labels, dtype=np.int64),
+                              np.ascontiguousarray(mass, dtype=np.float64), np.ascontiguousarray(bbox, dtype=np.int64),
+                              raw, np.ascontiguousarray(positions, dtype=np.float64), ox, oy, grid.resolution,
+                              grid.shape[0], goals):
+        grid.world_to_cell(goals)       # a position kept is not finite: its error
     return goals
 
 
@@ -164,44 +158,59 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     pw = grid.shape[1] + 2
     res = grid.resolution
     n = len(positions)
-    stays = np.all(goals == positions, axis=1)
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    goals = np.ascontiguousarray(goals, dtype=np.float64)
     if budget_m is None:
-        new = goals.copy()
-        moved = np.hypot(*(goals - positions).T)
-        paths = tuple(readonly(positions[i:i + 1].copy()) if stays[i] else
-                      readonly(np.stack([positions[i], goals[i]])) for i in range(n))
-        return new, moved, paths
+        return goals.copy(), np.hypot(*(goals - positions).T), _jumps(positions, goals)
 
-    local = grid.world_to_cell(goals) - [row0, col0]
-    goal_flat = np.where(stays, -1, (local[:, 0] + 1) * lpw + local[:, 1] + 1)
-    assert (labels_flat[goal_flat[~stays]] == np.asarray(robot_labels)[~stays]).all(), \
-        "goals must lie in their robot's cell (project_to_cells)"
     # No path is longer than sqrt(2) cells per cell of the robot's own cell plus a cell at
     # each end, so a larger budget moves no robot farther; capped, it cannot size an
     # absurd buffer (max_speed * dt may be huge, even inf).
     budgets = np.minimum(np.broadcast_to(np.asarray(budget_m, np.float64) / res, (n,)), 2.0 * longest + 4.0)
-    walked = np.empty((int(np.ceil(budgets).sum()) + 4 * n, 2))
-    offsets = np.empty(n + 1, dtype=np.int64)
-    moved = np.empty(n)
-    start_rc, goal_rc = grid.world_to_grid(positions), grid.world_to_grid(goals)
+    ox, oy = grid.origin
+    h = grid.shape[0]
+    robot_labels = np.ascontiguousarray(robot_labels, dtype=np.int64)
     if free_paths is None:
-        used = motion.walk_all(labels_flat, dist_flat, lpw, row0, col0, state, pw, start_rc, goal_rc,
-                               goal_flat, budgets, longest, walked, offsets, moved, res)
+        code, xy, offsets, moved, new = motion.walk_team(labels_flat, dist_flat, lpw, row0, col0, robot_labels,
+                                                         state, pw, positions, goals, budgets, longest,
+                                                         ox, oy, res, h)
     else:
-        start_cells = grid.world_to_cell(positions)
-        start_flat = (start_cells[:, 0] + 1) * pw + start_cells[:, 1] + 1
-        f = free_paths
-        used = weighted.walk_free_all(f.dist, f.seen, f.parent, f.touched, pw, f.shift, state, start_flat,
-                                      goal_flat, start_rc, goal_rc, budgets, f.path, walked, offsets, moved)
-    walked = walked[:used]
-    xy = readonly(grid.grid_to_world(walked))      # the paths are views of it, read-only too
-    paths = tuple(xy[offsets[i]:offsets[i + 1]] for i in range(n))
-    new = xy[offsets[1:] - 1]                       # each path's last point (a copy)
-    reached = ~stays & (moved >= np.hypot(*(goal_rc - start_rc).T) - 1e-12) & \
-        (np.hypot(*(new - goals).T) <= 1e-9 * max(1.0, res))     # np.isclose(..., 0.0, atol), cheaper
-    new[reached] = goals[reached]   # no round-off from the cell-coordinate trip
-    new[stays] = positions[stays]
-    return new, moved * res, paths
+        start_rc, goal_rc = np.empty((n, 2)), np.empty((n, 2))
+        goal_flat = np.empty(n, dtype=np.int64)
+        code = motion.walk_plan(labels_flat, lpw, row0, col0, robot_labels, positions, goals, budgets,
+                                ox, oy, res, h, start_rc, goal_rc, goal_flat)
+        if code >= 0:
+            walked = np.empty((code, 2))
+            offsets = np.empty(n + 1, dtype=np.int64)
+            moved = np.empty(n)
+            start_cells = grid.world_to_cell(positions)
+            start_flat = (start_cells[:, 0] + 1) * pw + start_cells[:, 1] + 1
+            f = free_paths
+            used = weighted.walk_free_all(f.dist, f.seen, f.parent, f.touched, pw, f.shift, state, start_flat,
+                                          goal_flat, start_rc, goal_rc, budgets, f.path, walked, offsets, moved)
+            xy, new = motion.walk_finish(walked, used, offsets, moved, positions, goals, start_rc, goal_rc,
+                                         goal_flat, ox, oy, res, h)
+    if code == -1:
+        grid.world_to_cell(goals)       # its error for a goal that is not finite
+    assert code != -2, "goals must lie in their robot's cell (project_to_cells)"
+    if code == -3:
+        int(np.ceil(budgets).sum())     # its error for a budget that is not finite
+    readonly(xy)                        # the paths are views of it, read-only too
+    ends = offsets.tolist()
+    return new, moved, tuple(xy[a:b] for a, b in zip(ends[:-1], ends[1:]))
+
+
+def _jumps(positions: np.ndarray, goals: np.ndarray) -> tuple:
+    """Each robot's path when it jumps to its goal: its position, then its goal unless
+    that is where it stands (read-only views of one array)."""
+    moves = ~np.all(goals == positions, axis=1)
+    ends = np.cumsum(1 + moves)
+    pts = np.empty((int(ends[-1]) if len(ends) else 0, 2))
+    pts[ends - 1 - moves] = positions
+    pts[ends[moves] - 1] = goals[moves]
+    readonly(pts)
+    ends = [0] + ends.tolist()
+    return tuple(pts[a:b] for a, b in zip(ends[:-1], ends[1:]))
 
 
 __all__ = ["gradient_step", "geodesic_gradient", "project_to_cells", "project_goals", "move", "walk", "FreePaths"]

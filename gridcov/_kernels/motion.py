@@ -13,6 +13,7 @@ import numba as nb
 import numpy as np
 
 from .common import diagonal_sides, neighbour, segment_is_free
+from .coords import cell_of, grid_of, world_of
 
 SQRT2 = math.sqrt(2.0)
 
@@ -60,6 +61,39 @@ def nearest_cell_of_label(labels, pw, lab, r0, r1, c0, c1, pr, pc, row0=0, col0=
                     best_d2 = d2
                     best = base + c
     return best
+
+
+@nb.njit(cache=True, nogil=True)
+def project_all(labels, lpw, row0, col0, robot_labels, mass, bbox, raw, positions, ox, oy, res, h, goals):
+    """Every robot's goal in its own cell (see gridcov.motion.project_goals): ``raw`` where
+    it lies in a cell labelled ``robot_labels[i]`` of the flat padded ``labels`` (width
+    ``lpw``, a window at (row0, col0) or the whole map), else the centre of the nearest
+    such cell (inside ``bbox[i]``, map rows and columns); the robot's position where its
+    mass is 0 or ``raw`` is not finite. Writes ``goals``; returns False when a position
+    kept is not finite (then ``goals`` holds the goals before projection, where it stopped)."""
+    n = raw.shape[0]
+    for i in range(n):      # as they come, or kept; the goals as GridMap.world_to_cell would see them
+        keep = not (mass[i] > 0 and np.isfinite(raw[i, 0]) and np.isfinite(raw[i, 1]))
+        goals[i, 0] = positions[i, 0] if keep else raw[i, 0]
+        goals[i, 1] = positions[i, 1] if keep else raw[i, 1]
+        if not (np.isfinite(goals[i, 0]) and np.isfinite(goals[i, 1])):
+            return False
+    wh = labels.shape[0] // lpw - 2
+    for i in range(n):
+        if not (mass[i] > 0 and np.isfinite(raw[i, 0]) and np.isfinite(raw[i, 1])):
+            continue
+        gx = goals[i, 0]
+        gy = goals[i, 1]
+        r, c = cell_of(gx, gy, ox, oy, res, h)
+        r -= row0
+        c -= col0
+        if 0 <= r < wh and 0 <= c < lpw - 2 and labels[(r + 1) * lpw + c + 1] == robot_labels[i]:
+            continue
+        pr, pc = grid_of(gx, gy, ox, oy, res, h)
+        flat = nearest_cell_of_label(labels, lpw, robot_labels[i], bbox[i, 0] - row0, bbox[i, 1] - row0,
+                                     bbox[i, 2] - col0, bbox[i, 3] - col0, pr, pc, row0, col0)
+        goals[i, 0], goals[i, 1] = world_of(flat // lpw - 1 + row0, flat % lpw - 1 + col0, ox, oy, res, h)
+    return True
 
 
 # Two steps whose keys differ by less than this many cells (plus the rounding of the
@@ -212,3 +246,84 @@ def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_f
         moved[i] = length
     offsets[n] = used
     return used
+
+
+@nb.njit(cache=True, nogil=True)
+def walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, budgets, ox, oy, res, h,
+              start_rc, goal_rc, goal_flat):
+    """What walk_all needs, from world positions and goals (see gridcov.motion.walk):
+    writes their grid coordinates, the goals' flat cells in ``labels`` (-1 for a robot
+    whose goal is its position) and returns the room the walked polylines need
+    (``ceil(budgets[i]) + 4`` points each); or -1 when a goal is not finite, -2 when a
+    goal lies outside its robot's cell (``robot_labels``), -3 when a budget is not finite."""
+    n = positions.shape[0]
+    for i in range(n):
+        if not (np.isfinite(goals[i, 0]) and np.isfinite(goals[i, 1])):
+            return -1
+    room = 0
+    for i in range(n):
+        gx = goals[i, 0]
+        gy = goals[i, 1]
+        start_rc[i, 0], start_rc[i, 1] = grid_of(positions[i, 0], positions[i, 1], ox, oy, res, h)
+        goal_rc[i, 0], goal_rc[i, 1] = grid_of(gx, gy, ox, oy, res, h)
+        if not np.isfinite(budgets[i]):
+            return -3
+        room += int(math.ceil(budgets[i])) + 4
+        if gx == positions[i, 0] and gy == positions[i, 1]:
+            goal_flat[i] = -1
+            continue
+        r, c = cell_of(gx, gy, ox, oy, res, h)
+        flat = (r - row0 + 1) * lpw + c - col0 + 1
+        if flat < 0 or flat >= labels.shape[0] or labels[flat] != robot_labels[i]:
+            return -2
+        goal_flat[i] = flat
+    return room
+
+
+@nb.njit(cache=True, nogil=True)
+def walk_finish(walked_rc, used, offsets, moved, positions, goals, start_rc, goal_rc, goal_flat, ox, oy, res, h):
+    """The walked polylines in world metres (a new (used, 2) array) and each robot's new
+    position: its path's last point, exactly its goal when it reached it, its position
+    when it stays. Scales ``moved`` from cells to metres."""
+    xy = np.empty((used, 2))
+    for k in range(used):
+        xy[k, 0], xy[k, 1] = world_of(walked_rc[k, 0], walked_rc[k, 1], ox, oy, res, h)
+    n = positions.shape[0]
+    new = np.empty((n, 2))
+    close = 1e-9 * max(1.0, res)
+    for i in range(n):
+        last = offsets[i + 1] - 1
+        new[i, 0] = xy[last, 0]
+        new[i, 1] = xy[last, 1]
+        if goal_flat[i] < 0:
+            new[i, 0] = positions[i, 0]
+            new[i, 1] = positions[i, 1]
+        elif (moved[i] >= math.hypot(goal_rc[i, 0] - start_rc[i, 0], goal_rc[i, 1] - start_rc[i, 1]) - 1e-12
+              and math.hypot(new[i, 0] - goals[i, 0], new[i, 1] - goals[i, 1]) <= close):
+            new[i, 0] = goals[i, 0]     # no round-off from the cell-coordinate trip
+            new[i, 1] = goals[i, 1]
+        moved[i] *= res
+    return xy, new
+
+
+@nb.njit(cache=True, nogil=True)
+def walk_team(labels, dist, lpw, row0, col0, robot_labels, state, pw, positions, goals, budgets, longest,
+              ox, oy, res, h):
+    """walk_plan, walk_all and walk_finish in one call: (code, walked world points,
+    offsets, metres moved, new positions); ``code`` < 0 is walk_plan's error."""
+    n = positions.shape[0]
+    start_rc = np.empty((n, 2))
+    goal_rc = np.empty((n, 2))
+    goal_flat = np.empty(n, dtype=np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    moved = np.zeros(n)
+    room = walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, budgets, ox, oy, res, h,
+                     start_rc, goal_rc, goal_flat)
+    if room < 0:
+        return room, np.empty((0, 2)), offsets, moved, np.empty((0, 2))
+    walked_rc = np.empty((room, 2))
+    used = walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_flat, budgets, longest,
+                    walked_rc, offsets, moved, res)
+    xy, new = walk_finish(walked_rc, used, offsets, moved, positions, goals, start_rc, goal_rc, goal_flat,
+                          ox, oy, res, h)
+    return 0, xy, offsets, moved, new

@@ -40,7 +40,8 @@ from .errors import InputError, describe
 from .grid import GridMap
 from .incremental import IncrementalPartition
 from .detection import ascent_step, cell_radius, check_objective
-from .motion import FreePaths, geodesic_gradient, gradient_step, move, project_goals, project_to_cells, walk
+from .motion import (FreePaths, centroid_goals, geodesic_gradient, gradient_step, move, project_goals,
+                     project_to_cells, walk)
 from .moving import as_moving, field_key
 from .tracking import feedforward_goals
 from .partition import Partition, geodesic_voronoi
@@ -210,6 +211,8 @@ class Coverage:
         if self.stage == "ascend":
             return self._ascend()[0]     # the movers' goals; the others stay
         part = self.partition if partition is None else partition
+        if self.centroid == "projected" and self.feedforward is None:
+            return centroid_goals(part, self._positions)
         if self.centroid == "projected":
             raw = part.centroids
         else:

@@ -12,6 +12,8 @@ or between two diagonal obstacles; a robot that reaches its goal ends exactly on
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._kernels import common, dijkstra, motion, reduce, weighted
@@ -59,6 +61,20 @@ def project_to_cells(part: Partition, raw_goals: np.ndarray, positions: np.ndarr
     first in raster order). A robot whose cell has no mass keeps its position."""
     return project_goals(part.grid, part.flat_labels, part.padded_width, 0, 0,
                          np.arange(part.n_sites), part.mass, part.bounding_boxes, raw_goals, positions)
+
+
+def centroid_goals(part: Partition, positions: np.ndarray) -> np.ndarray:
+    """``project_to_cells(part, part.centroids, positions)`` in one kernel pass: the same
+    bits, without making the centroids, masses and boxes arrays on the way."""
+    grid = part.grid
+    sums, boxes = part.moments_and_boxes
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    goals = np.empty((part.n_sites, 2))
+    ox, oy = grid.origin
+    if not motion.centroid_goals(sums, boxes, grid.cell_area, part.flat_labels, part.padded_width, positions,
+                                 ox, oy, grid.resolution, grid.shape[0], goals):
+        return project_to_cells(part, part.centroids, positions)    # a position that is not finite: its error
+    return goals
 
 
 def project_goals(grid: GridMap, labels_flat: np.ndarray, pw: int, row0: int, col0: int,
@@ -164,21 +180,24 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
         return goals.copy(), np.hypot(*(goals - positions).T), _jumps(positions, goals)
 
     # No path is longer than sqrt(2) cells per cell of the robot's own cell plus a cell at
-    # each end, so a larger budget moves no robot farther; capped, it cannot size an
-    # absurd buffer (max_speed * dt may be huge, even inf).
-    budgets = np.minimum(np.broadcast_to(np.asarray(budget_m, np.float64) / res, (n,)), 2.0 * longest + 4.0)
+    # each end, so a larger budget moves no robot farther; capped (in the kernel), it cannot
+    # size an absurd buffer (max_speed * dt may be huge, even inf).
+    if isinstance(budget_m, (float, int)):      # one for all, the controller's case: no arrays
+        everyone, each = float(budget_m), _NO_BUDGETS
+    else:
+        everyone, each = math.nan, np.ascontiguousarray(np.broadcast_to(np.asarray(budget_m, np.float64), (n,)))
     ox, oy = grid.origin
     h = grid.shape[0]
     robot_labels = np.ascontiguousarray(robot_labels, dtype=np.int64)
     if free_paths is None:
         code, xy, offsets, moved, new = motion.walk_team(labels_flat, dist_flat, lpw, row0, col0, robot_labels,
-                                                         state, pw, positions, goals, budgets, longest,
+                                                         state, pw, positions, goals, everyone, each, longest,
                                                          ox, oy, res, h)
     else:
-        start_rc, goal_rc = np.empty((n, 2)), np.empty((n, 2))
+        start_rc, goal_rc, budgets = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         goal_flat = np.empty(n, dtype=np.int64)
-        code = motion.walk_plan(labels_flat, lpw, row0, col0, robot_labels, positions, goals, budgets,
-                                ox, oy, res, h, start_rc, goal_rc, goal_flat)
+        code = motion.walk_plan(labels_flat, lpw, row0, col0, robot_labels, positions, goals, everyone, each,
+                                2.0 * longest + 4.0, ox, oy, res, h, start_rc, goal_rc, goal_flat, budgets)
         if code >= 0:
             walked = np.empty((code, 2))
             offsets = np.empty(n + 1, dtype=np.int64)
@@ -193,11 +212,15 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     if code == -1:
         grid.world_to_cell(goals)       # its error for a goal that is not finite
     assert code != -2, "goals must lie in their robot's cell (project_to_cells)"
-    if code == -3:
-        int(np.ceil(budgets).sum())     # its error for a budget that is not finite
+    if code == -3:                      # its error for a budget that is not finite
+        int(np.ceil(np.minimum(np.broadcast_to(np.asarray(budget_m, np.float64) / res, (n,)),
+                               2.0 * longest + 4.0)).sum())
     readonly(xy)                        # the paths are views of it, read-only too
     ends = offsets.tolist()
     return new, moved, tuple(xy[a:b] for a, b in zip(ends[:-1], ends[1:]))
+
+
+_NO_BUDGETS = np.empty(0)     # walk_plan's "each" when one budget is for all
 
 
 def _jumps(positions: np.ndarray, goals: np.ndarray) -> tuple:
@@ -213,4 +236,4 @@ def _jumps(positions: np.ndarray, goals: np.ndarray) -> tuple:
     return tuple(pts[a:b] for a, b in zip(ends[:-1], ends[1:]))
 
 
-__all__ = ["gradient_step", "geodesic_gradient", "project_to_cells", "project_goals", "move", "walk", "FreePaths"]
+__all__ = ["gradient_step", "geodesic_gradient", "project_to_cells", "centroid_goals", "project_goals", "move", "walk", "FreePaths"]

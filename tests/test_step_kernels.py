@@ -11,7 +11,7 @@ from gridcov import GridMap, geodesic_voronoi
 from gridcov._kernels import common, motion, reduce, weighted
 from gridcov.errors import InputError
 from gridcov.moments import centroids_from_moments
-from gridcov.motion import FreePaths, project_goals, project_to_cells, walk
+from gridcov.motion import FreePaths, centroid_goals, project_goals, project_to_cells, walk
 from gridcov.sites import prepare_sites
 
 FAR = float(2 ** 62)
@@ -96,10 +96,10 @@ def test_centroids_match_the_array_formula():
         np.testing.assert_array_equal(centroids_from_moments(grid, sums[2:3]), want[2:3])
 
 
-def team_on(rng, grid, n):
+def team_on(rng, grid, n, density=None):
     cells = np.argwhere(grid.free)[rng.choice(grid.free_count, min(n, grid.free_count), replace=False)]
     sites = grid.cell_to_world(cells) + rng.uniform(-0.4, 0.4, (len(cells), 2)) * grid.resolution
-    return geodesic_voronoi(grid, sites, method="dijkstra"), sites
+    return geodesic_voronoi(grid, sites, method="dijkstra", density=density), sites
 
 
 def brute_projection(part, raw, positions) -> np.ndarray:
@@ -147,6 +147,26 @@ def test_goals_kept_in_their_cells_against_a_brute_force_search():
             np.testing.assert_array_equal(got, want[i:i + 1])
     with pytest.raises(InputError, match=r"^xy: expected finite coordinates"):
         project_to_cells(part, np.full((n, 2), np.nan), np.full((n, 2), np.inf))
+
+
+def test_centroid_goals_are_the_centroids_kept_in_their_cells():
+    """The controller's goals in one pass (centroid, mass and projection per robot)
+    against the brute-force projection of Partition.centroids, with massless cells."""
+    rng = np.random.default_rng(9)
+    for _ in range(25):
+        grid = random_map(rng)
+        density = rng.random(grid.shape) * (rng.random(grid.shape) < 0.6)
+        part, sites = team_on(rng, grid, int(rng.integers(2, 12)), density=density)
+        want = brute_projection(part, part.centroids, sites)
+        np.testing.assert_array_equal(centroid_goals(part, sites), want)
+    density = np.zeros(grid.shape)
+    density[tuple(part.site_cells[0])] = 1.0            # the other robots' cells have no mass
+    part = geodesic_voronoi(grid, sites, method="dijkstra", density=density)
+    assert part.mass[0] > 0 and not part.mass[1:].any()
+    np.testing.assert_array_equal(centroid_goals(part, sites)[1:], sites[1:])
+    sites[-1] = np.inf
+    with pytest.raises(InputError, match=r"^xy: expected finite coordinates"):
+        centroid_goals(part, sites)
 
 
 def array_walk(grid, labels_flat, dist_flat, lpw, row0, col0, robot_labels, longest, positions, goals, budget_m,

@@ -14,6 +14,7 @@ import numpy as np
 
 from .common import diagonal_sides, neighbour, segment_is_free
 from .coords import cell_of, grid_of, world_of
+from .reduce import MASS, MASS_COL, MASS_ROW
 
 SQRT2 = math.sqrt(2.0)
 
@@ -80,19 +81,47 @@ def project_all(labels, lpw, row0, col0, robot_labels, mass, bbox, raw, position
             return False
     wh = labels.shape[0] // lpw - 2
     for i in range(n):
-        if not (mass[i] > 0 and np.isfinite(raw[i, 0]) and np.isfinite(raw[i, 1])):
-            continue
-        gx = goals[i, 0]
-        gy = goals[i, 1]
-        r, c = cell_of(gx, gy, ox, oy, res, h)
-        r -= row0
-        c -= col0
-        if 0 <= r < wh and 0 <= c < lpw - 2 and labels[(r + 1) * lpw + c + 1] == robot_labels[i]:
-            continue
-        pr, pc = grid_of(gx, gy, ox, oy, res, h)
-        flat = nearest_cell_of_label(labels, lpw, robot_labels[i], bbox[i, 0] - row0, bbox[i, 1] - row0,
-                                     bbox[i, 2] - col0, bbox[i, 3] - col0, pr, pc, row0, col0)
-        goals[i, 0], goals[i, 1] = world_of(flat // lpw - 1 + row0, flat % lpw - 1 + col0, ox, oy, res, h)
+        if mass[i] > 0 and np.isfinite(raw[i, 0]) and np.isfinite(raw[i, 1]):
+            goals[i, 0], goals[i, 1] = in_own_cell(labels, lpw, wh, row0, col0, robot_labels[i], bbox[i],
+                                                   raw[i, 0], raw[i, 1], ox, oy, res, h)
+    return True
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def in_own_cell(labels, lpw, wh, row0, col0, lab, box, gx, gy, ox, oy, res, h):
+    """The world point (gx, gy) if it lies in a cell labelled ``lab``, else the centre of
+    the nearest such cell inside ``box`` (map rows and columns): project_all for one robot."""
+    r, c = cell_of(gx, gy, ox, oy, res, h)
+    r -= row0
+    c -= col0
+    if 0 <= r < wh and 0 <= c < lpw - 2 and labels[(r + 1) * lpw + c + 1] == lab:
+        return gx, gy
+    pr, pc = grid_of(gx, gy, ox, oy, res, h)
+    flat = nearest_cell_of_label(labels, lpw, lab, box[0] - row0, box[1] - row0, box[2] - col0, box[3] - col0,
+                                 pr, pc, row0, col0)
+    return world_of(flat // lpw - 1 + row0, flat % lpw - 1 + col0, ox, oy, res, h)
+
+
+@nb.njit(cache=True, nogil=True)
+def centroid_goals(sums, boxes, cell_area, labels, lpw, positions, ox, oy, res, h, goals):
+    """project_all of every cell's mass centroid on a whole map's partition (robot i's
+    cell labelled i), from its moment sums and boxes: the centroids as coords.centroids
+    computes them, the masses as Partition.mass (``sums`` mass times ``cell_area``).
+    False when a position kept is not finite (``goals`` partly written)."""
+    wh = labels.shape[0] // lpw - 2
+    for i in range(sums.shape[0]):
+        m = sums[i, MASS]
+        gx = np.nan
+        gy = np.nan
+        if m > 0:
+            gx, gy = world_of(sums[i, MASS_ROW] / m, sums[i, MASS_COL] / m, ox, oy, res, h)
+        if m * cell_area > 0 and np.isfinite(gx) and np.isfinite(gy):
+            goals[i, 0], goals[i, 1] = in_own_cell(labels, lpw, wh, 0, 0, i, boxes[i], gx, gy, ox, oy, res, h)
+        else:
+            goals[i, 0] = positions[i, 0]
+            goals[i, 1] = positions[i, 1]
+            if not (np.isfinite(goals[i, 0]) and np.isfinite(goals[i, 1])):
+                return False
     return True
 
 
@@ -249,26 +278,24 @@ def walk_all(labels, dist, lpw, row0, col0, state, pw, start_rc, goal_rc, goal_f
 
 
 @nb.njit(cache=True, nogil=True)
-def walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, budgets, ox, oy, res, h,
-              start_rc, goal_rc, goal_flat):
+def walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, everyone, each, cap, ox, oy, res, h,
+              start_rc, goal_rc, goal_flat, budgets):
     """What walk_all needs, from world positions and goals (see gridcov.motion.walk):
     writes their grid coordinates, the goals' flat cells in ``labels`` (-1 for a robot
-    whose goal is its position) and returns the room the walked polylines need
-    (``ceil(budgets[i]) + 4`` points each); or -1 when a goal is not finite, -2 when a
-    goal lies outside its robot's cell (``robot_labels``), -3 when a budget is not finite."""
+    whose goal is its position) and the budgets in cells: ``each[i]`` metres (or
+    ``everyone`` when ``each`` is empty) over ``res``, at most ``cap``. Returns the room
+    the walked polylines need (``ceil(budgets[i]) + 4`` points each); or -1 when a goal is
+    not finite, -2 when a goal lies outside its robot's cell (``robot_labels``), -3 when
+    a budget is not finite."""
     n = positions.shape[0]
     for i in range(n):
         if not (np.isfinite(goals[i, 0]) and np.isfinite(goals[i, 1])):
             return -1
-    room = 0
     for i in range(n):
         gx = goals[i, 0]
         gy = goals[i, 1]
         start_rc[i, 0], start_rc[i, 1] = grid_of(positions[i, 0], positions[i, 1], ox, oy, res, h)
         goal_rc[i, 0], goal_rc[i, 1] = grid_of(gx, gy, ox, oy, res, h)
-        if not np.isfinite(budgets[i]):
-            return -3
-        room += int(math.ceil(budgets[i])) + 4
         if gx == positions[i, 0] and gy == positions[i, 1]:
             goal_flat[i] = -1
             continue
@@ -277,6 +304,15 @@ def walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, budgets, 
         if flat < 0 or flat >= labels.shape[0] or labels[flat] != robot_labels[i]:
             return -2
         goal_flat[i] = flat
+    room = 0
+    for i in range(n):
+        b = (everyone if each.shape[0] == 0 else each[i]) / res
+        if b > cap:         # np.minimum: NaN stays NaN
+            b = cap
+        if not np.isfinite(b):
+            return -3
+        budgets[i] = b
+        room += int(math.ceil(b)) + 4
     return room
 
 
@@ -307,7 +343,7 @@ def walk_finish(walked_rc, used, offsets, moved, positions, goals, start_rc, goa
 
 
 @nb.njit(cache=True, nogil=True)
-def walk_team(labels, dist, lpw, row0, col0, robot_labels, state, pw, positions, goals, budgets, longest,
+def walk_team(labels, dist, lpw, row0, col0, robot_labels, state, pw, positions, goals, everyone, each, longest,
               ox, oy, res, h):
     """walk_plan, walk_all and walk_finish in one call: (code, walked world points,
     offsets, metres moved, new positions); ``code`` < 0 is walk_plan's error."""
@@ -317,8 +353,9 @@ def walk_team(labels, dist, lpw, row0, col0, robot_labels, state, pw, positions,
     goal_flat = np.empty(n, dtype=np.int64)
     offsets = np.zeros(n + 1, dtype=np.int64)
     moved = np.zeros(n)
-    room = walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, budgets, ox, oy, res, h,
-                     start_rc, goal_rc, goal_flat)
+    budgets = np.empty(n)
+    room = walk_plan(labels, lpw, row0, col0, robot_labels, positions, goals, everyone, each, 2.0 * longest + 4.0,
+                     ox, oy, res, h, start_rc, goal_rc, goal_flat, budgets)
     if room < 0:
         return room, np.empty((0, 2)), offsets, moved, np.empty((0, 2))
     walked_rc = np.empty((room, 2))

@@ -236,7 +236,7 @@ class Coverage:
                 free = self._free_paths
             new, moved, paths = move(part, self._positions, goals, self._budget(), self._state, free)
         before_positions = self._positions
-        changed = not np.array_equal(new, self._positions)
+        changed = new.tolist() != self._positions.tolist()     # np.array_equal, without a cold ufunc
         extras, adapting = {}, False
         if self._weights is not None:
             extras = {"weights": self._weights, "shares": readonly(part.mass / part.mass.sum())}

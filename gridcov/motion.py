@@ -127,7 +127,8 @@ def move(part: Partition, positions: np.ndarray, goals: np.ndarray, budget_m, st
     if free_paths is not None:
         longest = part.grid.free_count + 2
     else:
-        longest = int(part.moments[:, reduce.COUNT].max(initial=0)) + 2
+        # Python's max over a list: no ufunc machinery, cold after the partition update
+        longest = int(max(part.moments[:, reduce.COUNT].tolist(), default=0)) + 2
     return walk(part.grid, part.flat_labels, part.flat_distance, part.padded_width, 0, 0,
                 np.arange(part.n_sites), longest, positions, goals, budget_m, state, free_paths)
 

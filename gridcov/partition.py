@@ -205,8 +205,8 @@ class Partition:
     def bounding_boxes(self) -> np.ndarray:
         """(N, 4) int: min row, max row, min col, max col of each cell (-1 rows if empty)."""
         bbox = self._moments[1].copy()
-        empty = bbox[:, 1] < 0
-        bbox[empty] = -1
+        if min(bbox[:, 1].tolist(), default=0) < 0:     # an empty cell (a list: no cold ufunc each step)
+            bbox[bbox[:, 1] < 0] = -1
         return readonly(bbox)
 
     @functools.cached_property

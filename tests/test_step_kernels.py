@@ -266,3 +266,20 @@ def test_jumping_paths_are_the_position_then_the_goal():
         want = sites[i:i + 1] if i == 2 else np.stack([sites[i], goals[i]])
         np.testing.assert_array_equal(path, want)
         assert not path.flags.writeable
+
+
+def test_bounding_boxes_of_cells_and_of_empty_cells():
+    """min row, max row, min col, max col of every cell, -1 for a cell that is empty (a
+    second robot in a cell another one holds)."""
+    rng = np.random.default_rng(10)
+    grid = random_map(rng, 16, 18, 0.1)
+    part, sites = team_on(rng, grid, 5)
+    for shared in (False, True):
+        if shared:
+            part = geodesic_voronoi(grid, np.vstack([sites, sites[2:3]]), method="dijkstra")
+        for i in range(part.n_sites):
+            cells = np.argwhere(part.labels == i)
+            want = [-1] * 4 if not len(cells) else [cells[:, 0].min(), cells[:, 0].max(), cells[:, 1].min(),
+                                                    cells[:, 1].max()]
+            assert part.bounding_boxes[i].tolist() == want
+    assert part.bounding_boxes[-1].tolist() == [-1] * 4

@@ -213,9 +213,8 @@ def walk(grid: GridMap, labels_flat, dist_flat, lpw: int, row0: int, col0: int, 
     if code == -1:
         grid.world_to_cell(goals)       # its error for a goal that is not finite
     assert code != -2, "goals must lie in their robot's cell (project_to_cells)"
-    if code == -3:                      # its error for a budget that is not finite
-        int(np.ceil(np.minimum(np.broadcast_to(np.asarray(budget_m, np.float64) / res, (n,)),
-                               2.0 * longest + 4.0)).sum())
+    if code == -3:                      # inf is capped in the kernel: only NaN is left
+        raise ValueError(f"budget_m: expected metres per robot (inf for no limit), got {budget_m!r} with NaN")
     readonly(xy)                        # the paths are views of it, read-only too
     ends = offsets.tolist()
     return new, moved, tuple(xy[a:b] for a, b in zip(ends[:-1], ends[1:]))

@@ -246,7 +246,7 @@ def test_walking_refuses_what_it_refused():
         walk(*args, sites, np.vstack([grid.cell_to_world([other]), goals[1:]]), 1.0, state)
     with pytest.raises(InputError, match=r"^xy: expected finite coordinates"):
         walk(*args, sites, np.vstack([goals[:2], [[np.nan, 0.0]]]), 1.0, state)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"^budget_m: expected metres per robot \(inf for no limit\), got nan with NaN$"):
         walk(*args, sites, goals, np.nan, state)
     with pytest.raises(ValueError):
         walk(*args, sites, goals, [1.0, 2.0], state)        # one budget per robot, or one for all
